@@ -1,0 +1,333 @@
+"""The hexapod: its parameters (paper Table I) and per-leg kinematics and limb stiffness (eq. 1).
+
+Frames (DESIGN §3): world z up, walls roughly normal to ±x, the robot climbs +z, forward is +y.
+The body frame has its origin at the centre of mass, x toward the right wall, y forward, z up.
+Leg order everywhere: ``LF, LM, LB, RF, RM, RB``; L legs reach the -x wall, R legs the +x wall.
+
+Each leg has three joints: coxa yaw about the body z axis at the hip, then femur pitch and tibia
+pitch about a horizontal axis, both in the leg's vertical plane. In that plane, with
+``rho`` the horizontal distance from the coxa axis and ``h`` the height below/above the hip::
+
+    rho = l_coxa + l_femur cos(q2) + l_tibia cos(q2 + q3)
+    h   =          l_femur sin(q2) + l_tibia sin(q2 + q3)
+
+IK takes the knee-up branch (q3 < 0: the femur rises, the tibia comes down to the wall).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.errors import InvalidInputError, UnreachableError
+
+LEG_NAMES: tuple[str, ...] = ("LF", "LM", "LB", "RF", "RM", "RB")
+N_LEGS = 6
+LEFT_LEGS = (0, 1, 2)
+RIGHT_LEGS = (3, 4, 5)
+
+
+def _default_mount_yaw() -> tuple[float, ...]:
+    # Hips on a regular hexagon: LF, LM, LB at 120, 180, 240 deg; RF, RM, RB at 60, 0, -60 deg.
+    return tuple(np.deg2rad([120.0, 180.0, 240.0, 60.0, 0.0, -60.0]))
+
+
+def _default_workspace_yaw() -> tuple[float, ...]:
+    # The corner legs' workspace centres are yawed toward their wall, or they could not span a
+    # 1.23 m gap from a 0.2 m hexagon (DESIGN §4).
+    return tuple(np.deg2rad([165.0, 180.0, 195.0, 15.0, 0.0, -15.0]))
+
+
+@dataclass(frozen=True)
+class HexapodParams:
+    """Every physical parameter of the robot, shared by the planner and the simulator.
+
+    Table I of the paper gives the link lengths, mass and torque limit; the rest are choices the
+    paper leaves open (DESIGN §4), documented here as defaults.
+    """
+
+    coxa_length: float = 0.057
+    """Coxa link, hip yaw axis to femur pitch axis [m] (Table I)."""
+    femur_length: float = 0.195
+    """Femur link [m] (Table I)."""
+    tibia_length: float = 0.375
+    """Tibia link, knee to toe centre [m] (Table I)."""
+    mass: float = 10.3
+    """Total mass of the robot [kg] (Table I)."""
+    leg_mass: float = 0.3
+    """Mass of one leg [kg]; the body carries the rest (8.5 kg by default)."""
+    tau_max: float = 26.0
+    """Maximum joint torque, the same for every joint [N m] (Table I)."""
+    hip_radius: float = 0.2
+    """Radius of the hexagon on which the hips (coxa axes) sit [m]."""
+    mount_yaw: tuple[float, ...] = field(default_factory=_default_mount_yaw)
+    """Yaw of each hip on the hexagon, and the direction q1 = 0 points to, shape (6,) [rad]."""
+    joint_stiffness: tuple[float, float, float] = (100.0, 100.0, 100.0)
+    """Servo P gain of coxa, femur and tibia, the ``k`` of eq. 1 [N m/rad]."""
+    joint_damping: float = 1.0
+    """Servo D gain used by the simulator [N m s/rad]."""
+    coxa_limit: float = np.deg2rad(80.0)
+    """Coxa yaw range is [-coxa_limit, coxa_limit] around the mount direction [rad]."""
+    femur_limits: tuple[float, float] = (np.deg2rad(-80.0), np.deg2rad(100.0))
+    """Femur pitch range [rad], 0 = horizontal, positive up."""
+    tibia_limits: tuple[float, float] = (np.deg2rad(-170.0), np.deg2rad(-5.0))
+    """Tibia pitch range relative to the femur [rad]; negative bends the knee up."""
+    workspace_yaw: tuple[float, ...] = field(default_factory=_default_workspace_yaw)
+    """Direction from each hip to the centre of its workspace ball, shape (6,) [rad]."""
+    workspace_height: float = -0.10
+    """Height of the workspace ball centres relative to the hip plane [m]."""
+    workspace_margin: float = 0.02
+    """Distance kept from full stretch and full fold when sizing the workspace ball [m]."""
+    gravity: float = 9.81
+    """Gravitational acceleration [m/s^2]."""
+    body_thickness: float = 0.06
+    """Simulator only: thickness of the body plate [m]."""
+    link_radius: float = 0.02
+    """Simulator only: radius of the leg link capsules [m]."""
+    toe_radius: float = 0.015
+    """Simulator only: radius of the toe sphere [m]."""
+
+    def __post_init__(self) -> None:
+        positive = ("coxa_length", "femur_length", "tibia_length", "mass", "tau_max",
+                    "hip_radius", "gravity")
+        for name in positive:
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise InvalidInputError(f"HexapodParams.{name} must be positive, got {value}")
+        if not 0 <= 6 * self.leg_mass < self.mass:
+            raise InvalidInputError(
+                f"6 * leg_mass ({6 * self.leg_mass} kg) must be below the total mass ({self.mass} kg)")
+        for name in ("mount_yaw", "workspace_yaw"):
+            if np.shape(getattr(self, name)) != (N_LEGS,):
+                raise InvalidInputError(f"HexapodParams.{name} must have 6 entries, one per leg")
+        if np.shape(self.joint_stiffness) != (3,) or min(self.joint_stiffness) <= 0:
+            raise InvalidInputError("joint_stiffness must be three positive gains [N m/rad]")
+        if self.workspace_radius <= 0:
+            raise InvalidInputError("workspace_margin leaves no workspace: reduce it")
+
+    @property
+    def body_mass(self) -> float:
+        """Mass of the body without legs [kg]."""
+        return self.mass - 6 * self.leg_mass
+
+    @property
+    def weight(self) -> float:
+        """m g, the robot's weight [N]."""
+        return self.mass * self.gravity
+
+    @property
+    def reach_min(self) -> float:
+        """Smallest distance from the femur axis to the toe that keeps the margin [m]."""
+        return abs(self.tibia_length - self.femur_length) + self.workspace_margin
+
+    @property
+    def reach_max(self) -> float:
+        """Largest distance from the femur axis to the toe that keeps the margin [m]."""
+        return self.femur_length + self.tibia_length - self.workspace_margin
+
+    @property
+    def workspace_radius(self) -> float:
+        """Radius of the workspace ball (constraint C), derived from the leg's reach [m].
+
+        The ball sits in the leg's plane at distance ``(reach_min + reach_max) / 2`` from the
+        femur axis, so every point in it is reachable (the reachable set is the annulus between
+        reach_min and reach_max swept around the coxa axis).
+        """
+        return (self.reach_max - self.reach_min) / 2
+
+    def hip_positions(self) -> np.ndarray:
+        """Hip (coxa axis) positions in the body frame, shape (6, 3) [m]."""
+        yaw = np.asarray(self.mount_yaw)
+        return self.hip_radius * np.stack([np.cos(yaw), np.sin(yaw), np.zeros(6)], axis=1)
+
+    def workspace_centers(self) -> np.ndarray:
+        """Centres of the workspace balls in the body frame, the ``v_i`` of constraint C, (6, 3) [m]."""
+        distance = (self.reach_min + self.reach_max) / 2
+        height = self.workspace_height
+        if abs(height) >= distance:
+            raise InvalidInputError("workspace_height is beyond the leg's reach")
+        rho = self.coxa_length + np.sqrt(distance**2 - height**2)
+        yaw = np.asarray(self.workspace_yaw)
+        offset = np.stack([rho * np.cos(yaw), rho * np.sin(yaw), np.full(6, height)], axis=1)
+        return self.hip_positions() + offset
+
+
+def _check_leg(leg: int) -> None:
+    if not (isinstance(leg, (int, np.integer)) and 0 <= leg < N_LEGS):
+        raise InvalidInputError(f"leg must be an index 0..5 in the order {LEG_NAMES}, got {leg!r}")
+
+
+def _as_vector(value, shape: tuple[int, ...], name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != shape:
+        raise InvalidInputError(f"{name} must have shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInputError(f"{name} contains NaN or inf: {array}")
+    return array
+
+
+class Hexapod:
+    """Kinematics and limb stiffness of the hexapod described by a :class:`HexapodParams`.
+
+    Methods take one leg index and work in the body frame unless a ``rotation_body_to_world``
+    is given, in which case vectors are in a frame rotated by it (positions stay relative to
+    the body origin: add the COM position yourself).
+    """
+
+    def __init__(self, params: HexapodParams | None = None) -> None:
+        self.params = params if params is not None else HexapodParams()
+        self._hips = self.params.hip_positions()
+        self._gains_inv = np.diag(1.0 / np.asarray(self.params.joint_stiffness, dtype=float))
+
+    # --- forward kinematics -------------------------------------------------------------
+
+    def _planar(self, q: np.ndarray) -> tuple[float, float]:
+        """(rho, h): the toe in the leg's vertical plane, from the coxa axis [m]."""
+        p = self.params
+        rho = p.coxa_length + p.femur_length * np.cos(q[1]) + p.tibia_length * np.cos(q[1] + q[2])
+        height = p.femur_length * np.sin(q[1]) + p.tibia_length * np.sin(q[1] + q[2])
+        return rho, height
+
+    def forward_kinematics(self, leg: int, q, rotation_body_to_world=None) -> np.ndarray:
+        """Toe position relative to the body origin, shape (3,) [m], for joint angles q (3,) [rad]."""
+        _check_leg(leg)
+        q = _as_vector(q, (3,), "q")
+        rho, height = self._planar(q)
+        phi = self.params.mount_yaw[leg] + q[0]
+        toe = self._hips[leg] + np.array([rho * np.cos(phi), rho * np.sin(phi), height])
+        return toe if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ toe
+
+    def jacobian(self, leg: int, q, rotation_body_to_world=None) -> np.ndarray:
+        """d(toe position)/dq of one leg, shape (3, 3) [m/rad]; column j is joint j's motion."""
+        _check_leg(leg)
+        q = _as_vector(q, (3,), "q")
+        jac = self._jacobian_batch(np.asarray(self.params.mount_yaw)[[leg]], q[None])[0]
+        return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
+
+    def jacobians(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
+        """Jacobians of all six legs at once, shape (6, 3, 3) [m/rad], for joint angles (6, 3) [rad]."""
+        q = _as_vector(joint_angles, (N_LEGS, 3), "joint_angles")
+        jac = self._jacobian_batch(np.asarray(self.params.mount_yaw), q)
+        return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
+
+    def _jacobian_batch(self, mount_yaw: np.ndarray, q: np.ndarray) -> np.ndarray:
+        p = self.params
+        n = len(mount_yaw)
+        q2, q23 = q[:, 1], q[:, 1] + q[:, 2]
+        rho = p.coxa_length + p.femur_length * np.cos(q2) + p.tibia_length * np.cos(q23)
+        phi = mount_yaw + q[:, 0]
+        radial = np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], axis=1)
+        tangential = np.stack([-np.sin(phi), np.cos(phi), np.zeros(n)], axis=1)
+        up = np.array([0.0, 0.0, 1.0])
+        d_rho_d2 = -p.femur_length * np.sin(q2) - p.tibia_length * np.sin(q23)
+        d_h_d2 = p.femur_length * np.cos(q2) + p.tibia_length * np.cos(q23)
+        return np.stack([
+            rho[:, None] * tangential,
+            d_rho_d2[:, None] * radial + d_h_d2[:, None] * up,
+            -p.tibia_length * np.sin(q23)[:, None] * radial
+            + p.tibia_length * np.cos(q23)[:, None] * up,
+        ], axis=2)
+
+    def limb_stiffnesses(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
+        """Limb stiffness of all six legs (eq. 1), shape (6, 3, 3) [N/m]."""
+        jac = self.jacobians(joint_angles, rotation_body_to_world)
+        gains = np.asarray(self.params.joint_stiffness, dtype=float)
+        compliance = (jac / gains) @ jac.transpose(0, 2, 1)
+        return np.linalg.inv(compliance)
+
+    # --- inverse kinematics -------------------------------------------------------------
+
+    def inverse_kinematics(self, leg: int, toe, rotation_body_to_world=None) -> np.ndarray:
+        """Joint angles (3,) [rad] that put the toe at ``toe`` (3,) [m] relative to the body origin.
+
+        Raises :class:`UnreachableError`, saying by how much, when the target is out of reach or
+        outside the joint limits.
+        """
+        _check_leg(leg)
+        toe = _as_vector(toe, (3,), "toe")
+        if rotation_body_to_world is not None:
+            toe = np.asarray(rotation_body_to_world).T @ toe
+        p = self.params
+        d = toe - self._hips[leg]
+        q1 = _wrap(np.arctan2(d[1], d[0]) - p.mount_yaw[leg])
+        rho = np.hypot(d[0], d[1]) - p.coxa_length
+        height = d[2]
+        reach = np.hypot(rho, height)
+        far, near = p.femur_length + p.tibia_length, abs(p.tibia_length - p.femur_length)
+        name = LEG_NAMES[leg]
+        if reach > far or reach < near:
+            raise UnreachableError(
+                f"leg {name}: toe target {np.round(toe, 4).tolist()} m is {reach:.4f} m from the "
+                f"femur axis, outside the leg's reach [{near:.3f}, {far:.3f}] m; move the target "
+                "closer to the hip or the body closer to the wall")
+        cos_knee = (reach**2 - p.femur_length**2 - p.tibia_length**2) / (
+            2 * p.femur_length * p.tibia_length)
+        q3 = -np.arccos(np.clip(cos_knee, -1.0, 1.0))
+        q2 = np.arctan2(height, rho) - np.arctan2(
+            p.tibia_length * np.sin(q3), p.femur_length + p.tibia_length * np.cos(q3))
+        q = np.array([q1, q2, q3])
+        self._check_limits(leg, q)
+        return q
+
+    def _check_limits(self, leg: int, q: np.ndarray) -> None:
+        p = self.params
+        limits = [(-p.coxa_limit, p.coxa_limit), p.femur_limits, p.tibia_limits]
+        for joint, (angle, (low, high)) in enumerate(zip(q, limits)):
+            if not low - 1e-9 <= angle <= high + 1e-9:
+                joint_name = ("coxa", "femur", "tibia")[joint]
+                raise UnreachableError(
+                    f"leg {LEG_NAMES[leg]}: the {joint_name} angle {np.rad2deg(angle):.1f} deg "
+                    f"needed for this toe target is outside its limits "
+                    f"[{np.rad2deg(low):.1f}, {np.rad2deg(high):.1f}] deg")
+
+    def is_reachable(self, leg: int, toe, rotation_body_to_world=None) -> bool:
+        """Whether IK has a solution within the joint limits."""
+        try:
+            self.inverse_kinematics(leg, toe, rotation_body_to_world)
+        except UnreachableError:
+            return False
+        return True
+
+    # --- stiffness (eq. 1) ---------------------------------------------------------------
+
+    def limb_stiffness(self, leg: int, q, rotation_body_to_world=None) -> np.ndarray:
+        """Cartesian stiffness of the limb at the toe, ``K = (J k^-1 J^T)^-1``, (3, 3) [N/m].
+
+        Raises :class:`InvalidInputError` at a singular posture (stretched or folded leg), where
+        the limb has no finite stiffness matrix.
+        """
+        jac = self.jacobian(leg, q, rotation_body_to_world)
+        compliance = jac @ self._gains_inv @ jac.T
+        if np.linalg.cond(compliance) > 1e10:
+            raise InvalidInputError(
+                f"leg {LEG_NAMES[leg]} is at a singular posture (q = {np.round(q, 4).tolist()} rad): "
+                "its stiffness is undefined; bend the knee")
+        return np.linalg.inv(compliance)
+
+
+def _wrap(angle: float) -> float:
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
+
+
+def rotation_matrix(rpy) -> np.ndarray:
+    """Exact rotation body->world for roll, pitch, yaw ``(alpha, beta, gamma)`` [rad], R = Rz Ry Rx."""
+    roll, pitch, yaw = _as_vector(rpy, (3,), "rpy")
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def linearized_rotation(rpy) -> np.ndarray:
+    """The paper's small-angle rotation (eq. 9): ``I + [Theta]_x`` for ``Theta = (alpha, beta, gamma)``."""
+    roll, pitch, yaw = _as_vector(rpy, (3,), "rpy")
+    return np.array([[1.0, -yaw, pitch], [yaw, 1.0, -roll], [-pitch, roll, 1.0]])
+
+
+def skew(v) -> np.ndarray:
+    """Cross-product matrix: ``skew(v) @ u == np.cross(v, u)``; the paper's P_i (eq. 5) is skew(p_i)."""
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
