@@ -1,0 +1,1 @@
+"""TwoWallClimb: the hexapod braced between two walls, simulated in PyBullet."""
