@@ -1,0 +1,557 @@
+"""The simulation core: the hexapod between the walls of a :class:`~planner.terrain.Terrain` in PyBullet.
+
+:class:`ClimbSim` owns one PyBullet client (DIRECT, or GUI for a human to watch) and passes its id
+on every call; there is no global client. It builds the walls from ``Terrain.boxes``, loads the
+URDF generated from the robot's :class:`~planner.robot.HexapodParams`, and runs the servos as an
+explicit PD torque ``tau = kp (q_des - q) - kd qdot``, clipped to ``±tau_max``, applied on every
+substep (the default motors are disabled; a torque command lasts one ``stepSimulation``).
+
+Frames and units follow DESIGN §3: world z up, SI units. Arrays per leg have shape (6, ...) in
+the leg order ``LF, LM, LB, RF, RM, RB``; joint arrays are (6, 3) (coxa, femur, tibia). Contact
+forces are the forces the wall exerts **on** each toe, in the world frame. Toe positions are the
+centres of the toe spheres (the planner's toe points); a toe touching a wall has its centre
+``toe_radius`` off the wall's face.
+
+Friction: PyBullet multiplies the two bodies' lateral friction coefficients, so the toes get
+:data:`TOE_FRICTION` and each wall box ``mu / TOE_FRICTION``, where ``mu`` is the friction of the
+contact regions lying on that box.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from climb_env.urdf import hexapod_urdf, joint_names, toe_link_names
+from planner.robot import N_LEGS, HexapodParams
+from planner.terrain import Box, Terrain
+
+TOE_FRICTION = 1.0
+"""Lateral friction coefficient of the toe spheres; the walls carry ``mu / TOE_FRICTION``."""
+ROLLING_FRICTION = 0.001
+"""Rolling and spinning friction of toes and walls (DESIGN §6: at most 0.005)."""
+LEG_FRICTION = 0.5
+"""Lateral friction of the non-toe links (legs and body), should they touch a wall."""
+N_JOINTS = 3 * N_LEGS
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """Pose and velocity of the body (the base link, whose origin is the body frame's).
+
+    Attributes:
+        position: body origin in the world frame, (3,) [m].
+        orientation: quaternion body->world, (x, y, z, w), (4,).
+        rotation_body_to_world: the same as a rotation matrix, (3, 3).
+        linear_velocity: velocity of the body origin in the world frame, (3,) [m/s].
+        angular_velocity: angular velocity in the world frame, (3,) [rad/s].
+    """
+
+    position: np.ndarray
+    orientation: np.ndarray
+    rotation_body_to_world: np.ndarray
+    linear_velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class ToeContacts:
+    """Contact forces the walls exert on the toes, summed per toe link, in the world frame.
+
+    Read from the last substep's contact solve.
+
+    Attributes:
+        normal: normal force on each toe, (6, 3) [N]; along the wall's inward normal.
+        friction: friction force on each toe, (6, 3) [N]; in the wall's plane.
+        in_contact: whether each toe touches a wall, (6,) bool.
+        points: contact point on the wall, weighted by normal force, (6, 3) [m]; NaN without contact.
+        other_links: number of contact points between a wall and a non-toe link (leg or body).
+    """
+
+    normal: np.ndarray
+    friction: np.ndarray
+    in_contact: np.ndarray
+    points: np.ndarray
+    other_links: int
+
+    @property
+    def forces(self) -> np.ndarray:
+        """Total contact force on each toe, normal + friction, (6, 3) [N]."""
+        return self.normal + self.friction
+
+    @property
+    def normal_magnitude(self) -> np.ndarray:
+        """Magnitude of each toe's normal force, (6,) [N]."""
+        return np.linalg.norm(self.normal, axis=1)
+
+
+def _joint_array(value, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (N_LEGS, 3):
+        raise ValueError(f"{name} must have shape (6, 3) (legs LF..RB x coxa/femur/tibia), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf: {array.tolist()}")
+    return array
+
+
+def _vector(value, shape: tuple[int, ...], name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf: {array.tolist()}")
+    return array
+
+
+def _quaternion_from_matrix(rotation: np.ndarray) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
+    m = rotation
+    trace = np.trace(m)
+    if trace > 0:
+        s = 2.0 * np.sqrt(trace + 1.0)
+        w, x, y, z = s / 4, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        w, x, y, z = (m[2, 1] - m[1, 2]) / s, s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4
+    q = np.array([x, y, z, w])
+    return tuple(q / np.linalg.norm(q))
+
+
+def _box_holds(box: Box, point: np.ndarray, tol: float = 1e-6) -> bool:
+    local = box.rotation().T @ (point - box.center)
+    return bool(np.all(np.abs(local) <= box.half_extents + tol))
+
+
+def wall_friction(terrain: Terrain) -> list[float]:
+    """The friction coefficient ``mu`` of each of ``terrain.boxes``, from the regions lying on it.
+
+    A box carrying no region (an obstacle's side, say) gets the terrain's smallest ``mu``; a box
+    carrying regions of different ``mu`` gets the smallest of them, with a warning (PyBullet has
+    one friction coefficient per body).
+    """
+    smallest = min(r.mu for r in terrain.regions)
+    result = []
+    for box in terrain.boxes:
+        mus = {r.mu for r in terrain.regions if all(_box_holds(box, v) for v in r.vertices)}
+        if len(mus) > 1:
+            warnings.warn(f"box {box.name!r} carries regions of different friction {sorted(mus)}; the "
+                          "simulator uses the smallest: split the box to give each region its own",
+                          stacklevel=2)
+        result.append(min(mus) if mus else smallest)
+    return result
+
+
+class ClimbSim:
+    """The hexapod and the walls of one terrain in one PyBullet client.
+
+    Args:
+        terrain: the walls; one static box per ``terrain.boxes``.
+        params: the robot (default :class:`HexapodParams`); the URDF is generated from it.
+        time_step: physics substep [s]; DESIGN §6: 1/240 s works, 1/120 s falls.
+        substeps: physics substeps per control step (:meth:`step`).
+        gui: open a PyBullet GUI window instead of a headless DIRECT client (one per process).
+
+    The servo gains start at ``params.joint_stiffness`` and ``params.joint_damping``; change them
+    with :meth:`set_gains`. Use :meth:`reset` before the first :meth:`step`.
+    """
+
+    def __init__(self, terrain: Terrain, params: HexapodParams | None = None, *,
+                 time_step: float = 1.0 / 240.0, substeps: int = 8, gui: bool = False) -> None:
+        if not (np.isfinite(time_step) and time_step > 0):
+            raise ValueError(f"time_step must be a positive number of seconds, got {time_step}")
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps}")
+        self.params = params if params is not None else HexapodParams()
+        self.time_step = float(time_step)
+        self.substeps = int(substeps)
+        self.gui = bool(gui)
+        self._client = -1
+        self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self._client < 0:
+            raise RuntimeError("PyBullet could not connect" + (
+                " a GUI (only one GUI client per process; is a display available?)" if gui else ""))
+        try:
+            self._build_world(terrain)
+        except BaseException:
+            self.close()
+            raise
+        self.time = 0.0
+        """Simulated time since the end of the last :meth:`reset` [s]."""
+
+    # --- construction -------------------------------------------------------------------
+
+    def _build_world(self, terrain: Terrain) -> None:
+        c = self._client
+        pb.setPhysicsEngineParameter(fixedTimeStep=self.time_step, numSubSteps=0,
+                                     deterministicOverlappingPairs=1, physicsClientId=c)
+        pb.setGravity(0.0, 0.0, -self.params.gravity, physicsClientId=c)
+        if self.gui:
+            pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0, physicsClientId=c)
+
+        with tempfile.TemporaryDirectory() as folder:
+            path = os.path.join(folder, "hexapod.urdf")
+            with open(path, "w") as f:
+                f.write(hexapod_urdf(self.params))
+            self._robot = pb.loadURDF(path, flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+
+        by_joint, by_link = {}, {}
+        for j in range(pb.getNumJoints(self._robot, physicsClientId=c)):
+            info = pb.getJointInfo(self._robot, j, physicsClientId=c)
+            by_joint[info[1].decode()] = j
+            by_link[info[12].decode()] = j
+        self._joint_ids = [by_joint[name] for name in joint_names()]
+        self._toe_ids = [by_link[name] for name in toe_link_names()]
+        self._toe_of_link = {link: leg for leg, link in enumerate(self._toe_ids)}
+
+        # Default motors off: the PD torque below is the only actuation.
+        pb.setJointMotorControlArray(self._robot, self._joint_ids, pb.VELOCITY_CONTROL,
+                                     forces=[0.0] * N_JOINTS, physicsClientId=c)
+        for link in [-1, *range(pb.getNumJoints(self._robot, physicsClientId=c))]:
+            pb.changeDynamics(self._robot, link, lateralFriction=LEG_FRICTION, rollingFriction=0.0,
+                              spinningFriction=0.0, restitution=0.0, linearDamping=0.0,
+                              angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+        for link in self._toe_ids:
+            pb.changeDynamics(self._robot, link, lateralFriction=TOE_FRICTION,
+                              rollingFriction=ROLLING_FRICTION, spinningFriction=ROLLING_FRICTION,
+                              frictionAnchor=1, physicsClientId=c)
+
+        self._kp = np.tile(np.asarray(self.params.joint_stiffness, dtype=float), N_LEGS)
+        self._kd = np.full(N_JOINTS, float(self.params.joint_damping))
+        self._tau_max = float(self.params.tau_max)
+        self._targets = np.zeros(N_JOINTS)
+        self._torque_history: list[list[float]] = []
+        self._hold = None
+        self._walls: list[int] = []
+        self.set_terrain(terrain)
+
+    def set_terrain(self, terrain: Terrain) -> None:
+        """Replace the walls by those of ``terrain`` (the robot stays); call :meth:`reset` after."""
+        if not isinstance(terrain, Terrain):
+            raise TypeError(f"terrain must be a planner.terrain.Terrain, got {type(terrain).__name__}")
+        if not terrain.boxes:
+            raise ValueError(f"terrain {terrain.name!r} has no boxes: the simulator has nothing to "
+                             "build walls from; add a Box behind each contact region")
+        c = self._client
+        for body in self._walls:
+            pb.removeBody(body, physicsClientId=c)
+        self._walls = []
+        for box, mu in zip(terrain.boxes, wall_friction(terrain), strict=True):
+            half = box.half_extents.tolist()
+            collision = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+            visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.75, 0.7, 0.6, 1.0],
+                                          physicsClientId=c)
+            orientation = pb.getQuaternionFromEuler([0.0, 0.0, box.yaw])
+            body = pb.createMultiBody(0.0, collision, visual, box.center.tolist(), orientation,
+                                      physicsClientId=c)
+            pb.changeDynamics(body, -1, lateralFriction=mu / TOE_FRICTION, rollingFriction=ROLLING_FRICTION,
+                              spinningFriction=ROLLING_FRICTION, restitution=0.0, physicsClientId=c)
+            self._walls.append(body)
+        self.terrain = terrain
+
+    def set_wall_friction(self, mu: float) -> None:
+        """Give every wall the friction coefficient ``mu`` with the toes (e.g. to randomise it)."""
+        if not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"mu must be positive, got {mu}")
+        for body in self._walls:
+            pb.changeDynamics(body, -1, lateralFriction=mu / TOE_FRICTION, physicsClientId=self._client)
+
+    # --- configuration ------------------------------------------------------------------
+
+    def set_gains(self, kp=None, kd=None) -> None:
+        """Servo gains: ``kp`` [N m/rad] and ``kd`` [N m s/rad], scalars, (3,) per joint kind or (6, 3).
+
+        DESIGN §6: kd >= 1.5 oscillates at 1/240 s. The planner's stiffness model assumes ``kp`` equals
+        ``params.joint_stiffness``; change one without the other only on purpose (randomisation).
+        """
+        for value, name in ((kp, "kp"), (kd, "kd")):
+            if value is None:
+                continue
+            array = np.broadcast_to(np.asarray(value, dtype=float), (N_LEGS, 3)).reshape(N_JOINTS).copy()
+            if not np.all(np.isfinite(array)) or np.any(array < 0):
+                raise ValueError(f"{name} must be finite and non-negative, got {value}")
+            setattr(self, f"_{name}", array)
+
+    @property
+    def gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """Current servo gains (kp, kd), each (6, 3)."""
+        return self._kp.reshape(N_LEGS, 3).copy(), self._kd.reshape(N_LEGS, 3).copy()
+
+    def set_body_mass(self, mass: float) -> None:
+        """Set the body link's mass [kg] (e.g. add a payload); its inertia scales with it."""
+        if not (np.isfinite(mass) and mass > 0):
+            raise ValueError(f"mass must be positive, got {mass}")
+        info = pb.getDynamicsInfo(self._robot, -1, physicsClientId=self._client)
+        scale = mass / info[0]
+        pb.changeDynamics(self._robot, -1, mass=mass,
+                          localInertiaDiagonal=[scale * i for i in info[2]], physicsClientId=self._client)
+
+    def total_mass(self) -> float:
+        """Mass of the simulated robot, body and all links [kg]."""
+        c = self._client
+        links = range(-1, pb.getNumJoints(self._robot, physicsClientId=c))
+        return float(sum(pb.getDynamicsInfo(self._robot, j, physicsClientId=c)[0] for j in links))
+
+    # --- reset ------------------------------------------------------------------------------
+
+    def reset(self, body_position, rotation_body_to_world, joint_angles, joint_targets=None, *,
+              ramp_time: float = 0.2, release_time: float = 0.1) -> None:
+        """Put the robot at a pose and bring the servos to their targets without a jolt.
+
+        The body is teleported to the pose with the joints at ``joint_angles`` and zero velocity,
+        held there by a fixed constraint while the servo targets ramp from ``joint_angles`` to
+        ``joint_targets`` and gravity from 0 to g (the preload builds up against the walls before
+        the legs' weight pulls them off), then released gradually. The toes should be at the
+        walls: their centres ``toe_radius`` off a face.
+
+        Args:
+            body_position: body origin in the world frame, (3,) [m].
+            rotation_body_to_world: body orientation, (3, 3).
+            joint_angles: joint angles, (6, 3) [rad].
+            joint_targets: servo set-points after the reset, (6, 3) [rad]; default ``joint_angles``
+                (no preload). The planner's ``q - k^-1 J^T f`` realises contact forces f.
+            ramp_time: duration of the target ramp, base held [s].
+            release_time: duration over which the hold is released [s].
+        """
+        c = self._client
+        position = _vector(body_position, (3,), "body_position")
+        rotation = _vector(rotation_body_to_world, (3, 3), "rotation_body_to_world")
+        if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
+            raise ValueError("rotation_body_to_world must be a rotation matrix (orthonormal, det +1)")
+        start = _joint_array(joint_angles, "joint_angles").reshape(N_JOINTS)
+        end = start if joint_targets is None else (
+            _joint_array(joint_targets, "joint_targets").reshape(N_JOINTS))
+        if ramp_time < 0 or release_time < 0:
+            raise ValueError("ramp_time and release_time must be non-negative [s]")
+
+        self._remove_hold()
+        orientation = _quaternion_from_matrix(rotation)
+        pb.resetBasePositionAndOrientation(self._robot, position.tolist(), orientation, physicsClientId=c)
+        pb.resetBaseVelocity(self._robot, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
+        for joint, angle in zip(self._joint_ids, start, strict=True):
+            pb.resetJointState(self._robot, joint, float(angle), 0.0, physicsClientId=c)
+
+        weight = self.total_mass() * self.params.gravity
+        hold_force = 20.0 * weight
+        self._hold = pb.createConstraint(self._robot, -1, -1, -1, pb.JOINT_FIXED, [0.0, 0.0, 0.0],
+                                         [0.0, 0.0, 0.0], position.tolist(), [0.0, 0.0, 0.0, 1.0],
+                                         orientation, physicsClientId=c)
+        pb.changeConstraint(self._hold, maxForce=hold_force, physicsClientId=c)
+        # Gravity ramps with the preload, so that no leg sags off the wall before it presses on it.
+        g = self.params.gravity
+        n_ramp = int(round(ramp_time / self.time_step))
+        for i in range(n_ramp):
+            s = (i + 1) / n_ramp
+            smooth = 3 * s**2 - 2 * s**3
+            self._targets = start + smooth * (end - start)
+            pb.setGravity(0.0, 0.0, -g * smooth, physicsClientId=c)
+            self._run_substeps(1)
+        pb.setGravity(0.0, 0.0, -g, physicsClientId=c)
+        self._targets = end.copy()
+        n_release = int(round(release_time / self.time_step))
+        for i in range(n_release):
+            pb.changeConstraint(self._hold, maxForce=hold_force * (1 - (i + 1) / n_release) ** 2,
+                                physicsClientId=c)
+            self._run_substeps(1)
+        self._remove_hold()
+        self._torque_history = []
+        self.time = 0.0
+
+    def _remove_hold(self) -> None:
+        if self._hold is not None:
+            pb.removeConstraint(self._hold, physicsClientId=self._client)
+            self._hold = None
+
+    # --- stepping -------------------------------------------------------------------------
+
+    def set_joint_targets(self, joint_targets) -> None:
+        """Servo set-points q_des for the following steps, (6, 3) [rad]."""
+        self._targets = _joint_array(joint_targets, "joint_targets").reshape(N_JOINTS).copy()
+
+    @property
+    def joint_targets(self) -> np.ndarray:
+        """Current servo set-points, (6, 3) [rad]."""
+        return self._targets.reshape(N_LEGS, 3).copy()
+
+    def _run_substeps(self, n: int) -> None:
+        """``n`` physics substeps, each with the PD torque computed from the joint state before it.
+
+        The hot loop of the simulator: plain Python floats on cached locals are ~3x cheaper than
+        numpy on 18-element arrays here, and one batched read and one batched write per substep.
+        """
+        c, robot, ids = self._client, self._robot, self._joint_ids
+        gains = list(zip(self._kp.tolist(), self._kd.tolist(), self._targets.tolist(), strict=True))
+        limit = self._tau_max
+        get_states, set_motors, step = pb.getJointStates, pb.setJointMotorControlArray, pb.stepSimulation
+        torque_mode = pb.TORQUE_CONTROL
+        history = self._torque_history
+        for _ in range(n):
+            states = get_states(robot, ids, physicsClientId=c)
+            tau = []
+            for (kp, kd, target), state in zip(gains, states, strict=True):
+                value = kp * (target - state[0]) - kd * state[1]
+                tau.append(limit if value > limit else (-limit if value < -limit else value))
+            set_motors(robot, ids, torque_mode, forces=tau, physicsClientId=c)
+            step(physicsClientId=c)
+            history.append(tau)
+
+    def step(self) -> None:
+        """One control step: ``substeps`` physics substeps, each with a fresh PD torque."""
+        self._torque_history = []
+        self._run_substeps(self.substeps)
+        self.time += self.substeps * self.time_step
+
+    @property
+    def control_dt(self) -> float:
+        """Duration of one control step [s]."""
+        return self.substeps * self.time_step
+
+    # --- readout ------------------------------------------------------------------------------
+
+    def body_state(self) -> BodyState:
+        """Pose and velocity of the body now."""
+        c = self._client
+        position, orientation = pb.getBasePositionAndOrientation(self._robot, physicsClientId=c)
+        linear, angular = pb.getBaseVelocity(self._robot, physicsClientId=c)
+        rotation = np.array(pb.getMatrixFromQuaternion(orientation, physicsClientId=c)).reshape(3, 3)
+        return BodyState(np.array(position), np.array(orientation), rotation, np.array(linear),
+                         np.array(angular))
+
+    def joint_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles [rad] and velocities [rad/s] now, each (6, 3)."""
+        states = pb.getJointStates(self._robot, self._joint_ids, physicsClientId=self._client)
+        q = np.array([s[0] for s in states]).reshape(N_LEGS, 3)
+        qdot = np.array([s[1] for s in states]).reshape(N_LEGS, 3)
+        return q, qdot
+
+    @property
+    def applied_torques(self) -> np.ndarray:
+        """Servo torques applied during the last substep, (6, 3) [N m]."""
+        if not self._torque_history:
+            return np.zeros((N_LEGS, 3))
+        return np.array(self._torque_history[-1]).reshape(N_LEGS, 3)
+
+    @property
+    def peak_torques(self) -> np.ndarray:
+        """Largest |torque| of each joint over the substeps of the last control step, (6, 3) [N m]."""
+        if not self._torque_history:
+            return np.zeros((N_LEGS, 3))
+        return np.abs(np.array(self._torque_history)).max(axis=0).reshape(N_LEGS, 3)
+
+    def toe_positions(self) -> np.ndarray:
+        """Centres of the toe spheres in the world frame, (6, 3) [m]."""
+        states = pb.getLinkStates(self._robot, self._toe_ids, computeForwardKinematics=1,
+                                  physicsClientId=self._client)
+        return np.array([s[4] for s in states])
+
+    def toe_velocities(self) -> np.ndarray:
+        """Velocities of the toe centres in the world frame, (6, 3) [m/s]."""
+        states = pb.getLinkStates(self._robot, self._toe_ids, computeLinkVelocity=1,
+                                  computeForwardKinematics=1, physicsClientId=self._client)
+        return np.array([s[6] for s in states])
+
+    def toe_contacts(self) -> ToeContacts:
+        """Contact forces the walls exerted on the toes during the last substep (world frame)."""
+        # Accumulated in plain Python: numpy on 3-vectors per contact point costs 15x the query.
+        sums = [[0.0] * 10 for _ in range(N_LEGS)]  # normal (3), friction (3), force * point (3), force
+        touching = [False] * N_LEGS
+        other = 0
+        toe_of_link, robot = self._toe_of_link, self._robot
+        for point in pb.getContactPoints(bodyA=robot, physicsClientId=self._client):
+            leg = toe_of_link.get(point[3])
+            if leg is None:
+                if point[2] != robot:
+                    other += 1
+                continue
+            touching[leg] = True
+            acc = sums[leg]
+            # contactNormalOnB points from the wall (B) to the toe (A): the normal force on A.
+            force, (nx, ny, nz), (px, py, pz) = point[9], point[7], point[6]
+            f1, (ax, ay, az), f2, (bx, by, bz) = point[10], point[11], point[12], point[13]
+            acc[0] += force * nx
+            acc[1] += force * ny
+            acc[2] += force * nz
+            acc[3] += f1 * ax + f2 * bx
+            acc[4] += f1 * ay + f2 * by
+            acc[5] += f1 * az + f2 * bz
+            acc[6] += force * px
+            acc[7] += force * py
+            acc[8] += force * pz
+            acc[9] += force
+        nan = float("nan")
+        for acc in sums:
+            total = acc[9]
+            acc[6:9] = [acc[6] / total, acc[7] / total, acc[8] / total] if total > 0 else [nan, nan, nan]
+        data = np.array(sums)
+        return ToeContacts(data[:, 0:3], data[:, 3:6], np.array(touching), data[:, 6:9], other)
+
+    # --- rendering ------------------------------------------------------------------------------
+
+    def render(self, width: int = 320, height: int = 240, distance: float = 2.2, yaw: float = 0.0,
+               pitch: float = -20.0) -> np.ndarray:
+        """An RGB image of the scene looking at the body, (height, width, 3) uint8.
+
+        Headless clients use ``ER_TINY_RENDERER`` (≈ 30 ms at 320x240); a GUI client renders with
+        OpenGL. ``yaw`` and ``pitch`` [deg] place the camera around the body (yaw 0: in front, +y).
+        """
+        c = self._client
+        target, _ = pb.getBasePositionAndOrientation(self._robot, physicsClientId=c)
+        view = pb.computeViewMatrixFromYawPitchRoll(target, distance, yaw + 180.0, pitch, 0.0, 2,
+                                                    physicsClientId=c)
+        projection = pb.computeProjectionMatrixFOV(60.0, width / height, 0.05, 20.0, physicsClientId=c)
+        renderer = pb.ER_BULLET_HARDWARE_OPENGL if self.gui else pb.ER_TINY_RENDERER
+        _, _, rgba, _, _ = pb.getCameraImage(width, height, view, projection, renderer=renderer,
+                                             physicsClientId=c)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    def follow_camera(self, distance: float = 2.2, yaw: float = 0.0, pitch: float = -20.0) -> None:
+        """Point the GUI window's camera at the body (no effect on a DIRECT client)."""
+        if self.gui:
+            target, _ = pb.getBasePositionAndOrientation(self._robot, physicsClientId=self._client)
+            pb.resetDebugVisualizerCamera(distance, yaw + 180.0, pitch, target, physicsClientId=self._client)
+
+    # --- lifetime ---------------------------------------------------------------------------------
+
+    @property
+    def client_id(self) -> int:
+        """The PyBullet physics client id this simulator owns (-1 once closed)."""
+        return self._client
+
+    @property
+    def robot_id(self) -> int:
+        """PyBullet body id of the robot."""
+        return self._robot
+
+    @property
+    def wall_ids(self) -> tuple[int, ...]:
+        """PyBullet body ids of the walls, in the order of ``terrain.boxes``."""
+        return tuple(self._walls)
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client; safe to call twice."""
+        if self._client >= 0:
+            if pb.isConnected(self._client):
+                pb.disconnect(physicsClientId=self._client)
+            self._client = -1
+
+    def __enter__(self) -> ClimbSim:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 -- interpreter shutdown: pybullet may be gone
+            pass

@@ -1,0 +1,251 @@
+"""Facts about the simulated robot: braced it holds, unbraced it falls, forces add up, runs repeat."""
+
+import gc
+import os
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from climb_env.sim import TOE_FRICTION, ClimbSim, wall_friction
+from planner import scenarios
+from planner.robot import LEFT_LEGS, RIGHT_LEGS, Hexapod
+
+NORMAL_FORCE = 50.0
+"""Preload of each toe against its wall in the hand-made equilibrium [N]."""
+
+
+def braced_start(terrain, hexapod: Hexapod, normal_force: float = NORMAL_FORCE):
+    """A stance on the walls and the servo targets realising a hand-made equilibrium.
+
+    Each toe sits on the projection of its workspace centre onto its wall (the sphere's centre a
+    toe radius off the face) and is given ``normal_force`` into the robot plus ``m g / 6`` up;
+    the targets are ``q - k^-1 J^T f`` (the stiffness model). Returns (toes, q, targets, forces).
+    """
+    params = hexapod.params
+    com = terrain.start_com
+    toes, q, forces = np.empty((6, 3)), np.empty((6, 3)), np.empty((6, 3))
+    for leg in range(6):
+        region = terrain.regions_on("left" if leg in LEFT_LEGS else "right")[0]
+        normal, offset = region.plane()
+        centre = com + params.workspace_centers()[leg]
+        toes[leg] = centre - (normal @ centre - offset - params.toe_radius) * normal
+        q[leg] = hexapod.inverse_kinematics(leg, toes[leg] - com)
+        forces[leg] = normal_force * normal + [0.0, 0.0, params.weight / 6]
+    jacobians = hexapod.jacobians(q)
+    targets = q - np.einsum("lji,lj->li", jacobians, forces) / np.asarray(params.joint_stiffness)
+    return toes, q, targets, forces
+
+
+@pytest.fixture(scope="module")
+def hexapod():
+    return Hexapod()
+
+
+@pytest.fixture(scope="module")
+def parallel():
+    return scenarios.parallel()
+
+
+@pytest.fixture(scope="module")
+def held(parallel, hexapod):
+    """The robot braced between the parallel walls, after 2 s of simulated time."""
+    toes, q, targets, forces = braced_start(parallel, hexapod)
+    with ClimbSim(parallel, hexapod.params) as sim:
+        sim.reset(parallel.start_com, np.eye(3), q, targets)
+        after_reset = sim.toe_positions()
+        start = sim.body_state().position
+        peak = np.zeros((6, 3))
+        for _ in range(int(round(2.0 / sim.control_dt))):
+            sim.step()
+            peak = np.maximum(peak, sim.peak_torques)
+        yield {"sim": sim, "toes": toes, "forces": forces, "after_reset": after_reset, "start": start,
+               "peak": peak, "contacts": sim.toe_contacts(), "body": sim.body_state()}
+
+
+def test_reset_puts_the_toes_where_asked(held):
+    np.testing.assert_allclose(held["after_reset"], held["toes"], atol=5e-4)
+
+
+def test_braced_robot_holds_still_for_two_seconds(held, parallel, hexapod):
+    body = held["body"]
+    assert held["sim"].time == pytest.approx(2.0)
+    assert parallel.start_com[2] - body.position[2] < 0.02
+    assert np.linalg.norm(body.position - parallel.start_com) < 0.02
+    assert np.linalg.norm(body.linear_velocity) < 1e-3
+    slip = np.linalg.norm(held["sim"].toe_positions() - held["after_reset"], axis=1)
+    assert slip.max() < 3e-3
+    assert held["peak"].max() < hexapod.params.tau_max  # never at the limit, so never clipped
+
+
+def test_contact_normals_push_the_robot_off_each_wall(held):
+    contacts = held["contacts"]
+    assert contacts.in_contact.all()
+    assert contacts.other_links == 0  # only the toes touch the walls
+    assert np.all(contacts.normal[list(LEFT_LEGS), 0] > 0.5 * NORMAL_FORCE)
+    assert np.all(contacts.normal[list(RIGHT_LEGS), 0] < -0.5 * NORMAL_FORCE)
+    # Normal forces along x only, friction in the wall's plane.
+    np.testing.assert_allclose(contacts.normal[:, 1:], 0.0, atol=1e-6)
+    np.testing.assert_allclose(contacts.friction[:, 0], 0.0, atol=1e-6)
+
+
+def test_contact_forces_carry_the_weight(held, hexapod):
+    """With the robot at rest, the walls' forces on the toes add up to +m g (DESIGN §3)."""
+    total = held["contacts"].forces.sum(axis=0)
+    weight = hexapod.params.weight
+    assert total[2] == pytest.approx(weight, rel=0.03)
+    np.testing.assert_allclose(total[:2], 0.0, atol=0.03 * weight)
+    assert np.all(held["contacts"].friction[:, 2] > 0)  # friction holds every toe up
+
+
+def test_stiffness_model_targets_realise_the_commanded_forces(held):
+    """Servo targets q - k^-1 J^T f make the walls push with f, toe by toe."""
+    measured = held["contacts"].forces
+    np.testing.assert_allclose(measured, held["forces"], atol=0.1 * NORMAL_FORCE)
+
+
+def test_contact_points_are_a_toe_radius_from_the_toe_centres(held, hexapod):
+    contacts = held["contacts"]
+    distance = np.linalg.norm(contacts.points - held["sim"].toe_positions(), axis=1)
+    np.testing.assert_allclose(distance, hexapod.params.toe_radius, atol=1e-3)
+
+
+def test_zero_preload_falls(parallel, hexapod):
+    """Targets equal to the current angles exert no force on the walls: the robot drops."""
+    _, q, _, _ = braced_start(parallel, hexapod)
+    with ClimbSim(parallel, hexapod.params) as sim:
+        sim.reset(parallel.start_com, np.eye(3), q)
+        for _ in range(int(round(1.0 / sim.control_dt))):
+            sim.step()
+        drop = parallel.start_com[2] - sim.body_state().position[2]
+    assert drop > 0.3  # free fall covers 4.9 m in 1 s; anything holding it would stop it
+
+
+def test_friction_below_the_needed_ratio_slips(hexapod):
+    """The hand-made equilibrium needs |f_t| / f_n = (m g / 6) / 50 N ≈ 0.34 at each toe."""
+    terrain = scenarios.parallel(mu=0.2)
+    _, q, targets, _ = braced_start(terrain, hexapod)
+    with ClimbSim(terrain, hexapod.params) as sim:
+        sim.reset(terrain.start_com, np.eye(3), q, targets)
+        for _ in range(int(round(0.5 / sim.control_dt))):
+            sim.step()
+        drop = terrain.start_com[2] - sim.body_state().position[2]
+    assert drop > 0.05
+
+
+def test_friction_coefficients_multiply_to_the_region_mu(hexapod):
+    terrain = scenarios.parallel(mu=0.6)
+    assert wall_friction(terrain) == [0.6, 0.6]
+    with ClimbSim(terrain, hexapod.params) as sim:
+        toe = pb.getDynamicsInfo(sim.robot_id, sim._toe_ids[0], physicsClientId=sim.client_id)
+        for wall in sim.wall_ids:
+            info = pb.getDynamicsInfo(wall, -1, physicsClientId=sim.client_id)
+            assert info[1] * toe[1] == pytest.approx(0.6)
+            assert info[6] <= 0.005 and toe[6] <= 0.005  # rolling friction
+        sim.set_wall_friction(0.9)
+        info = pb.getDynamicsInfo(sim.wall_ids[0], -1, physicsClientId=sim.client_id)
+        assert info[1] * TOE_FRICTION == pytest.approx(0.9)
+
+
+def test_total_mass_and_servo_gains_follow_the_dataclass(parallel, hexapod):
+    with ClimbSim(parallel, hexapod.params) as sim:
+        assert sim.total_mass() == pytest.approx(hexapod.params.mass)
+        kp, kd = sim.gains
+        np.testing.assert_allclose(kp, np.tile(hexapod.params.joint_stiffness, (6, 1)))
+        np.testing.assert_allclose(kd, hexapod.params.joint_damping)
+        sim.set_body_mass(hexapod.params.body_mass + 1.0)
+        assert sim.total_mass() == pytest.approx(hexapod.params.mass + 1.0)
+
+
+def _trajectory(parallel, hexapod, steps: int = 60) -> np.ndarray:
+    _, q, targets, _ = braced_start(parallel, hexapod)
+    wiggle = np.zeros((6, 3))
+    wiggle[1] = [0.0, 0.15, 0.0]  # lift LM's femur a little: the robot shifts on five toes
+    rows = []
+    with ClimbSim(parallel, hexapod.params) as sim:
+        sim.reset(parallel.start_com, np.eye(3), q, targets)
+        for k in range(steps):
+            sim.set_joint_targets(targets + np.sin(k / 10) * wiggle)
+            sim.step()
+            body = sim.body_state()
+            angles, _ = sim.joint_states()
+            rows.append(np.concatenate([body.position, body.orientation, angles.ravel(),
+                                        sim.toe_contacts().forces.ravel()]))
+    return np.array(rows)
+
+
+def test_same_inputs_give_the_same_trajectory(parallel, hexapod):
+    first, second = _trajectory(parallel, hexapod), _trajectory(parallel, hexapod)
+    np.testing.assert_array_equal(first, second)
+
+
+def _resident_memory() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="needs /proc to read memory use")
+def test_create_close_cycles_leave_no_client_or_memory_behind(parallel, hexapod):
+    def cycle() -> int:
+        sim = ClimbSim(parallel, hexapod.params)
+        client = sim.client_id
+        sim.step()
+        sim.close()
+        return client
+
+    for _ in range(5):  # warm-up: first allocations of pybullet and numpy
+        cycle()
+    gc.collect()
+    before = _resident_memory()
+    clients = [cycle() for _ in range(100)]
+    gc.collect()
+    growth = _resident_memory() - before
+    assert not any(pb.isConnected(c) for c in clients)
+    assert all(pb.getConnectionInfo(c)["isConnected"] == 0 for c in clients)
+    assert growth < 20e6, f"resident memory grew by {growth / 1e6:.1f} MB over 100 cycles"
+
+
+def test_close_twice_and_context_manager(parallel, hexapod):
+    with ClimbSim(parallel, hexapod.params) as sim:
+        client = sim.client_id
+        assert pb.isConnected(client)
+    assert not pb.isConnected(client)
+    sim.close()
+    assert sim.client_id == -1
+
+
+def test_render_gives_an_rgb_image(parallel, hexapod):
+    _, q, targets, _ = braced_start(parallel, hexapod)
+    with ClimbSim(parallel, hexapod.params) as sim:
+        sim.reset(parallel.start_com, np.eye(3), q, targets)
+        image = sim.render(160, 120)
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+    assert image.std() > 5  # not a blank frame
+
+
+def test_set_terrain_rebuilds_the_walls(hexapod):
+    with ClimbSim(scenarios.parallel(), hexapod.params) as sim:
+        wide = scenarios.parallel(gap=1.5)
+        sim.set_terrain(wide)
+        assert len(sim.wall_ids) == len(wide.boxes)
+        lows = [pb.getAABB(w, physicsClientId=sim.client_id)[0][0] for w in sim.wall_ids]
+        highs = [pb.getAABB(w, physicsClientId=sim.client_id)[1][0] for w in sim.wall_ids]
+        assert min(highs) == pytest.approx(-0.75, abs=0.01) and max(lows) == pytest.approx(0.75, abs=0.01)
+
+
+@pytest.mark.parametrize("bad", [np.full((6, 3), np.nan), np.zeros((6, 2)), np.zeros(18)])
+def test_bad_joint_targets_are_refused(parallel, hexapod, bad):
+    with ClimbSim(parallel, hexapod.params) as sim:
+        with pytest.raises(ValueError, match="joint_targets"):
+            sim.set_joint_targets(bad)
+        with pytest.raises(ValueError, match="joint_angles"):
+            sim.reset(parallel.start_com, np.eye(3), bad)
+
+
+def test_bad_pose_is_refused(parallel, hexapod):
+    _, q, _, _ = braced_start(parallel, hexapod)
+    with ClimbSim(parallel, hexapod.params) as sim:
+        with pytest.raises(ValueError, match="rotation"):
+            sim.reset(parallel.start_com, 2 * np.eye(3), q)
+        with pytest.raises(ValueError, match="body_position"):
+            sim.reset([0.0, np.nan, 0.5], np.eye(3), q)
