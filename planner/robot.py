@@ -69,7 +69,7 @@ class HexapodParams:
     """Servo D gain used by the simulator [N m s/rad]."""
     coxa_limit: float = np.deg2rad(80.0)
     """Coxa yaw range is [-coxa_limit, coxa_limit] around the mount direction [rad]."""
-    femur_limits: tuple[float, float] = (np.deg2rad(-80.0), np.deg2rad(100.0))
+    femur_limits: tuple[float, float] = (np.deg2rad(-120.0), np.deg2rad(135.0))
     """Femur pitch range [rad], 0 = horizontal, positive up."""
     tibia_limits: tuple[float, float] = (np.deg2rad(-170.0), np.deg2rad(-5.0))
     """Tibia pitch range relative to the femur [rad]; negative bends the knee up."""
@@ -178,6 +178,7 @@ class Hexapod:
     def __init__(self, params: HexapodParams | None = None) -> None:
         self.params = params if params is not None else HexapodParams()
         self._hips = self.params.hip_positions()
+        self._mount_yaw = np.asarray(self.params.mount_yaw, dtype=float)
         self._gains_inv = np.diag(1.0 / np.asarray(self.params.joint_stiffness, dtype=float))
 
     # --- forward kinematics -------------------------------------------------------------
@@ -202,32 +203,35 @@ class Hexapod:
         """d(toe position)/dq of one leg, shape (3, 3) [m/rad]; column j is joint j's motion."""
         _check_leg(leg)
         q = _as_vector(q, (3,), "q")
-        jac = self._jacobian_batch(np.asarray(self.params.mount_yaw)[[leg]], q[None])[0]
+        jac = self._jacobian_batch(self._mount_yaw[[leg]], q[None])[0]
         return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
 
     def jacobians(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
         """Jacobians of all six legs at once, shape (6, 3, 3) [m/rad], for joint angles (6, 3) [rad]."""
         q = _as_vector(joint_angles, (N_LEGS, 3), "joint_angles")
-        jac = self._jacobian_batch(np.asarray(self.params.mount_yaw), q)
+        jac = self._jacobian_batch(self._mount_yaw, q)
         return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
 
     def _jacobian_batch(self, mount_yaw: np.ndarray, q: np.ndarray) -> np.ndarray:
+        # Written out by components: this runs in every force-planner and safety-filter call.
         p = self.params
-        n = len(mount_yaw)
         q2, q23 = q[:, 1], q[:, 1] + q[:, 2]
-        rho = p.coxa_length + p.femur_length * np.cos(q2) + p.tibia_length * np.cos(q23)
+        c2, s2, c23, s23 = np.cos(q2), np.sin(q2), np.cos(q23), np.sin(q23)
+        rho = p.coxa_length + p.femur_length * c2 + p.tibia_length * c23
         phi = mount_yaw + q[:, 0]
-        radial = np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], axis=1)
-        tangential = np.stack([-np.sin(phi), np.cos(phi), np.zeros(n)], axis=1)
-        up = np.array([0.0, 0.0, 1.0])
-        d_rho_d2 = -p.femur_length * np.sin(q2) - p.tibia_length * np.sin(q23)
-        d_h_d2 = p.femur_length * np.cos(q2) + p.tibia_length * np.cos(q23)
-        return np.stack([
-            rho[:, None] * tangential,
-            d_rho_d2[:, None] * radial + d_h_d2[:, None] * up,
-            -p.tibia_length * np.sin(q23)[:, None] * radial
-            + p.tibia_length * np.cos(q23)[:, None] * up,
-        ], axis=2)
+        cphi, sphi = np.cos(phi), np.sin(phi)
+        d_rho_d2 = -p.femur_length * s2 - p.tibia_length * s23
+        d_rho_d3 = -p.tibia_length * s23
+        jac = np.zeros((len(mount_yaw), 3, 3))
+        jac[:, 0, 0] = -rho * sphi
+        jac[:, 1, 0] = rho * cphi
+        jac[:, 0, 1] = d_rho_d2 * cphi
+        jac[:, 1, 1] = d_rho_d2 * sphi
+        jac[:, 2, 1] = p.femur_length * c2 + p.tibia_length * c23
+        jac[:, 0, 2] = d_rho_d3 * cphi
+        jac[:, 1, 2] = d_rho_d3 * sphi
+        jac[:, 2, 2] = p.tibia_length * c23
+        return jac
 
     def limb_stiffnesses(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
         """Limb stiffness of all six legs (eq. 1), shape (6, 3, 3) [N/m]."""
@@ -266,7 +270,7 @@ class Hexapod:
         q3 = -np.arccos(np.clip(cos_knee, -1.0, 1.0))
         q2 = np.arctan2(height, rho) - np.arctan2(
             p.tibia_length * np.sin(q3), p.femur_length + p.tibia_length * np.cos(q3))
-        q = np.array([q1, q2, q3])
+        q = np.array([q1, _wrap(q2), q3])
         self._check_limits(leg, q)
         return q
 
@@ -313,7 +317,8 @@ def _wrap(angle: float) -> float:
 def rotation_matrix(rpy) -> np.ndarray:
     """Exact rotation body->world for roll, pitch, yaw ``(alpha, beta, gamma)`` [rad], R = Rz Ry Rx."""
     roll, pitch, yaw = _as_vector(rpy, (3,), "rpy")
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
     return np.array([
         [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],

@@ -49,7 +49,8 @@ class ContactRegion:
 
     def __post_init__(self) -> None:
         if self.wall not in WALL_SIDES:
-            raise InvalidInputError(f"region {self.name!r}: wall must be 'left' or 'right', got {self.wall!r}")
+            raise InvalidInputError(
+                f"region {self.name!r}: wall must be 'left' or 'right', got {self.wall!r}")
         vertices = _array(self.vertices, (-1, 3), f"region {self.name!r} vertices")
         if len(vertices) < 3:
             raise InvalidInputError(f"region {self.name!r} needs at least 3 vertices")

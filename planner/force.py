@@ -1,0 +1,188 @@
+"""The contact-force planner of section IV-B: one SOCP per instant.
+
+The paper's problem, in force space (the gauge-free form, DESIGN §4)::
+
+    minimize    S_tau_inv - w sum_i n_i^T f_i  (+ tie-break  rho/2 sum_i ||f_i / mg||^2)
+    subject to  sum_i G_i f_i = -[F_tot; M_tot]              equilibrium (eq. 3, 6)
+                |J_i^T f_i| <= S_tau_inv tau_max,  0 <= S_tau_inv <= 1
+                n_i^T f_i >= f_min
+                ||f_i - (n_i^T f_i) n_i|| <= (mu / S_mu) n_i^T f_i
+
+Tuning the weight: ``w = normal_weight / (m g)``, so ``normal_weight`` says how much S_tau_inv one
+robot weight of extra total normal force is worth. With w = 0.01 N^-1 unscaled the normal term
+(2-9) swamps S_tau_inv and it saturates at 1 (every motor at its limit); with the scaled weight
+the optimum trades the two. Raise ``normal_weight`` to push harder into the walls (more friction
+margin, measured S_mu above its floor, lower S_tau); lower it to spare the motors (S_tau up,
+normal forces down to the least the shrunk cone allows). ``bench/force_planner.py --sweep``
+prints S_tau and the total normal force against normal_weight on the nominal stance.
+
+The linear objective alone has many optima (tangential forces are free along a face of the
+set); the tiny tie-break ``regularization`` term picks the least-force one so that the forces are
+unique and continuous from one instant to the next. Set it to 0 for the paper's problem as is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.errors import InvalidInputError
+from planner.robot import LEG_NAMES, N_LEGS, Hexapod
+from planner.safety import factors_of
+from planner.socp import ClarabelProblem, ContactRows, Solution, StanceMatrices
+from planner.stance import Stance
+
+DEFAULT_S_MU = 1.8
+"""The paper's friction safety factor, found by hardware trials."""
+
+
+@dataclass(frozen=True, eq=False)
+class ForceResult:
+    """The force planner's answer for one instant.
+
+    Attributes:
+        found: whether forces meeting every constraint were found.
+        status: the solver's status string.
+        reason: why not, when not found (empty otherwise).
+        forces: force the wall exerts on each toe, world frame, (6, 3) [N]; zero for a lifted leg.
+        forces_local: the same in each toe's contact frame (normal, tangent 1, tangent 2), (6, 3) [N].
+        torques: joint torques tau_i = J_i^T f_i, (6, 3) [N m].
+        delta_wall: wall deflections that realise the forces, delta_com = 0, (6, 3) [m].
+        joint_targets: servo set-points realising the forces, (6, 3) [rad] (a lifted leg keeps q).
+        s_tau: torque safety factor tau_max / tau_c of the forces.
+        s_mu: friction safety factor mu / mu_c of the forces (>= the planner's S_mu when found).
+        mu_c: critical friction coefficient of the forces.
+        tau_c: critical torque of the forces [N m].
+        objective: S_tau_inv - w sum n^T f (+ tie-break) at the optimum.
+        solve_time: wall time including data set-up [s].
+        iterations: interior-point iterations.
+    """
+
+    found: bool
+    status: str
+    reason: str
+    forces: np.ndarray
+    forces_local: np.ndarray
+    torques: np.ndarray
+    delta_wall: np.ndarray
+    joint_targets: np.ndarray
+    s_tau: float
+    s_mu: float
+    mu_c: float
+    tau_c: float
+    objective: float
+    solve_time: float
+    iterations: int
+
+
+class ForcePlanner:
+    """Plans contact forces for one instant; built once, re-solved with each new stance.
+
+    Args:
+        hexapod: the robot (default parameters when None).
+        s_mu: friction safety factor S_mu the cone is shrunk by (>= 1; paper 1.8).
+        normal_weight: w times m g, the worth of one robot weight of normal force (module doc).
+        min_s_tau: least torque safety factor, the bound ``S_tau_inv <= 1 / min_s_tau`` (paper: 1).
+        regularization: tie-break weight rho on sum ||f / mg||^2 (0 for the paper's problem).
+        min_normal_force: f_min, least normal force at a stance toe [N] (paper: 0).
+    """
+
+    def __init__(self, hexapod: Hexapod | None = None, s_mu: float = DEFAULT_S_MU,
+                 normal_weight: float = 0.1, min_s_tau: float = 1.0, regularization: float = 1e-3,
+                 min_normal_force: float = 0.0) -> None:
+        for name, value, low in (("s_mu", s_mu, 1.0), ("min_s_tau", min_s_tau, 1.0),
+                                 ("normal_weight", normal_weight, 0.0),
+                                 ("regularization", regularization, 0.0),
+                                 ("min_normal_force", min_normal_force, 0.0)):
+            if not np.isfinite(value) or value < low:
+                raise InvalidInputError(f"{name} must be a number >= {low}, got {value}")
+        self.hexapod = hexapod if hexapod is not None else Hexapod()
+        self.s_mu = float(s_mu)
+        self.normal_weight = float(normal_weight)
+        self.min_s_tau = float(min_s_tau)
+        self.regularization = float(regularization)
+        self.min_normal_force = float(min_normal_force)
+        self._problems: dict[tuple[bool, ...], tuple[ContactRows, ClarabelProblem]] = {}
+
+    @property
+    def weight(self) -> float:
+        """The paper's w [1/N]."""
+        return self.normal_weight / self.hexapod.params.weight
+
+    def _problem(self, stance: Stance) -> tuple[ContactRows, ClarabelProblem]:
+        key = tuple(stance.in_stance)
+        cached = self._problems.get(key)
+        if cached is None:
+            n = len(stance.legs)
+            rows = ContactRows(n, extra_cols=1, extra_rows=1)  # S_tau_inv; S_tau_inv <= bound
+            pattern = rows.pattern()
+            pattern[rows.torques, -1] = True
+            pattern[rows.extra, -1] = True
+            scale = self.regularization / self.hexapod.params.weight**2
+            p_diagonal = np.concatenate([np.full(3 * n, scale), [0.0]])
+            cached = rows, ClarabelProblem(pattern, rows.cones(), p_diagonal)
+            self._problems[key] = cached
+        return cached
+
+    def _data(self, rows: ContactRows, mats: StanceMatrices) -> tuple[np.ndarray, ...]:
+        a, b = rows.fill(mats, mats.friction / self.s_mu, 0.0, self.min_normal_force)
+        a[rows.torques, -1] = -self.hexapod.params.tau_max  # |tau| <= S_tau_inv tau_max
+        a[rows.extra, -1] = 1.0
+        b[rows.extra] = 1.0 / self.min_s_tau
+        q = np.zeros(rows.nx)
+        q[0:3 * rows.n:3] = -self.weight
+        q[-1] = 1.0
+        return a, b, q
+
+    def solve(self, stance: Stance) -> ForceResult:
+        """Plan the contact forces for ``stance``; infeasibility is a result, not an exception."""
+        if not isinstance(stance, Stance):
+            raise InvalidInputError(f"solve() takes a planner.Stance, got {type(stance).__name__}")
+        mats = StanceMatrices.of(self.hexapod, stance)
+        rows, problem = self._problem(stance)
+        a, b, q = self._data(rows, mats)
+        solution = problem.solve(a, b, q)
+        if solution.solved:
+            return self._found(stance, mats, solution)
+        relaxed = b.copy()
+        relaxed[rows.extra] = 1e3  # let S_tau_inv exceed its bound: is it torque or friction?
+        probe = problem.solve(a, relaxed, q)
+        reason = self._reason(mats, solution, probe)
+        zeros = np.zeros((N_LEGS, 3))
+        return ForceResult(False, solution.status, reason, zeros, zeros, zeros, zeros,
+                           stance.joint_angles.copy(), 0.0, 0.0, np.nan, np.nan, np.nan,
+                           solution.solve_time + probe.solve_time, solution.iterations)
+
+    def _reason(self, mats: StanceMatrices, failed: Solution, probe: Solution) -> str:
+        if not failed.status.endswith("Infeasible"):
+            return f"the solver stopped with status {failed.status}"
+        tau_max = self.hexapod.params.tau_max
+        cone = ", ".join(f"{m / self.s_mu:.3f}" for m in np.unique(mats.friction))
+        if probe.solved:
+            s_tau = 1 / probe.x[-1]
+            return (f"torque: balancing the load inside the friction cone mu/S_mu = {cone} needs joint "
+                    f"torques up to {probe.x[-1] * tau_max:.1f} N m, S_tau = {s_tau:.2f} < {self.min_s_tau}"
+                    f" (tau_max = {tau_max} N m); change the posture or lower S_mu")
+        legs = ", ".join(LEG_NAMES[i] for i in mats.legs)
+        return (f"friction: no forces on the stance legs ({legs}) balance the load inside the friction "
+                f"cone mu/S_mu = {cone} at any torque; raise mu, lower S_mu ({self.s_mu}) or change "
+                "the posture")
+
+    def _found(self, stance: Stance, mats: StanceMatrices, solution: Solution) -> ForceResult:
+        legs, n = mats.legs, len(mats.legs)
+        local = solution.x[:3 * n].reshape(n, 3)
+        torques = mats.torques(local)
+        factors = factors_of(legs, local, torques, mats.friction, self.hexapod.params.tau_max)
+        forces = mats.to_world(local)
+        forces_local = np.zeros((N_LEGS, 3))
+        forces_local[legs] = local
+        gains = np.asarray(self.hexapod.params.joint_stiffness, dtype=float)
+        joint_offsets = torques / gains  # k^-1 J^T f
+        delta_wall = np.zeros((N_LEGS, 3))
+        delta_wall[legs] = (mats.jacobians @ joint_offsets[:, :, None])[..., 0]  # K^-1 f = J k^-1 J^T f
+        targets = stance.joint_angles.copy()
+        targets[legs] -= joint_offsets
+        return ForceResult(True, solution.status, "", forces, forces_local, factors.torques,
+                           delta_wall, targets, factors.s_tau, factors.s_mu, factors.mu_c,
+                           factors.tau_c, solution.objective, solution.solve_time, solution.iterations)

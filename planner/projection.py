@@ -1,0 +1,198 @@
+"""Safety projection: the nearest safe contact forces to proposed ones (the safety filter's core).
+
+Given proposed forces, find in least squares the nearest forces that balance the load, lie in the
+friction cone shrunk by ``s_mu``, keep every joint torque within ``tau_max / s_tau`` and push each
+stance toe with at least ``min_normal_force``::
+
+    minimize    sum_i ||f_i - f_i^prop||^2
+    subject to  sum_i G_i f_i = -[F_tot; M_tot]
+                |J_i^T f_i| <= tau_max / s_tau,   n_i^T f_i >= f_min
+                ||f_i - (n_i^T f_i) n_i|| <= (mu / s_mu) n_i^T f_i
+
+When that set is empty, the forces with the most margin are returned instead: the ones that
+violate the cone, torque and normal-force bounds by the least common amount ``sigma`` (with a
+small pull toward the proposal), marked ``feasible=False`` with the violation and the reason.
+Forces are scaled by the robot's weight inside the solver so its tolerances mean the same for
+any robot.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.errors import InvalidInputError
+from planner.force import DEFAULT_S_MU
+from planner.robot import Hexapod, HexapodParams
+from planner.safety import check_forces, factors_of
+from planner.socp import ClarabelProblem, ContactRows, Solution, StanceMatrices
+from planner.stance import Stance
+
+DEFAULT_MIN_NORMAL_FORCE = 2.0
+"""Least normal force at a stance toe in the projection [N]: a toe barely touching holds nothing."""
+_PULL = 1e-3
+"""Weight of the pull toward the proposal when minimising the violation (in robot weights^2)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ProjectionResult:
+    """The projected forces and what it took.
+
+    Attributes:
+        feasible: whether safe forces exist (then ``forces`` is the projection).
+        status: the solver's status string.
+        reason: why no safe forces exist (empty when feasible).
+        forces: safe forces (or those with the most margin), world frame, (6, 3) [N].
+        correction: ||forces - proposed|| over the stance legs (Frobenius) [N].
+        violation: by how much the best forces break the bounds when infeasible, else 0 [N].
+        s_mu: friction safety factor of ``forces``.
+        s_tau: torque safety factor of ``forces``.
+        solve_time: wall time including data set-up [s].
+        iterations: interior-point iterations (0 when the equilibrium projection was already safe).
+    """
+
+    feasible: bool
+    status: str
+    reason: str
+    forces: np.ndarray
+    correction: float
+    violation: float
+    s_mu: float
+    s_tau: float
+    solve_time: float
+    iterations: int
+
+
+class ForceProjector:
+    """Projects proposed forces onto the safe set; one Clarabel problem per stance mask, reused."""
+
+    def __init__(self, hexapod: Hexapod | None = None) -> None:
+        self.hexapod = hexapod if hexapod is not None else Hexapod()
+        self._projections: dict[tuple[bool, ...], tuple[ContactRows, ClarabelProblem]] = {}
+        self._fallbacks: dict[tuple[bool, ...], tuple[ContactRows, ClarabelProblem]] = {}
+
+    def _projection(self, stance: Stance) -> tuple[ContactRows, ClarabelProblem]:
+        key = tuple(stance.in_stance)
+        if key not in self._projections:
+            rows = ContactRows(len(stance.legs))
+            self._projections[key] = rows, ClarabelProblem(rows.pattern(), rows.cones(),
+                                                           np.full(rows.nx, 2.0))
+        return self._projections[key]
+
+    def _fallback(self, stance: Stance) -> tuple[ContactRows, ClarabelProblem]:
+        key = tuple(stance.in_stance)
+        if key not in self._fallbacks:
+            rows = ContactRows(len(stance.legs), extra_cols=1, extra_rows=1)  # sigma; sigma >= 0
+            pattern = rows.pattern()
+            pattern[rows.torques, -1] = True
+            pattern[rows.normal, -1] = True
+            pattern[rows.extra, -1] = True
+            pattern[rows.cone[0::3], -1] = True
+            p_diagonal = np.concatenate([np.full(3 * rows.n, 2 * _PULL), [0.0]])
+            self._fallbacks[key] = rows, ClarabelProblem(pattern, rows.cones(), p_diagonal)
+        return self._fallbacks[key]
+
+    def project(self, stance: Stance, proposed, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
+                min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE) -> ProjectionResult:
+        """Nearest safe forces to ``proposed`` (6, 3) [N, world, wall on toe] at ``stance``.
+
+        Args:
+            s_mu: friction safety factor the cone is shrunk by (>= 1).
+            s_tau: torque safety factor, torques within tau_max / s_tau (>= 1).
+            min_normal_force: least normal force at each stance toe [N] (>= 0).
+        """
+        if not isinstance(stance, Stance):
+            raise InvalidInputError(f"project() takes a planner.Stance, got {type(stance).__name__}")
+        proposed = check_forces(proposed)
+        for name, value, low in (("s_mu", s_mu, 1.0), ("s_tau", s_tau, 1.0),
+                                 ("min_normal_force", min_normal_force, 0.0)):
+            if not np.isfinite(value) or value < low:
+                raise InvalidInputError(f"{name} must be a number >= {low}, got {value}")
+        params = self.hexapod.params
+        scale = params.weight
+        mats = StanceMatrices.of(self.hexapod, stance)
+        target = mats.to_local(proposed).ravel() / scale
+        slope = mats.friction / s_mu
+        torque_limit = params.tau_max / s_tau
+        rows, problem = self._projection(stance)
+        a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
+        shortcut = _affine_shortcut(rows, a, b, target, slope)
+        if shortcut is not None:
+            return self._result(stance, mats, shortcut, proposed, True, 0.0, "", shortcut.solve_time)
+        solution = problem.solve(a, b, -2.0 * target)
+        if solution.solved:
+            return self._result(stance, mats, solution, proposed, True, 0.0, "", solution.solve_time)
+        rows, problem = self._fallback(stance)
+        a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
+        lever = params.femur_length + params.tibia_length  # turns a force violation into a torque one
+        a[rows.torques, -1] = -lever
+        a[rows.normal, -1] = -1.0
+        a[rows.cone[0::3], -1] = -1.0
+        a[rows.extra, -1] = -1.0
+        q = np.concatenate([-2 * _PULL * target, [1.0]])
+        best = problem.solve(a, b, q)
+        elapsed = solution.solve_time + best.solve_time
+        if not best.solved:
+            reason = ("the load cannot be balanced by the stance toes at all (status "
+                      f"{best.status}): check that toes stand on both walls and are not collinear")
+            return ProjectionResult(False, best.status, reason, proposed.copy(), 0.0, np.inf,
+                                    0.0, 0.0, elapsed, best.iterations)
+        violation = float(max(best.x[-1], 0.0) * scale)
+        reason = (f"no forces satisfy the friction cone with s_mu = {s_mu}, torques within "
+                  f"tau_max / s_tau = {params.tau_max / s_tau:.2f} N m and normal forces >= "
+                  f"{min_normal_force} N; the returned forces miss them by {violation:.2f} N")
+        return self._result(stance, mats, best, proposed, False, violation, reason, elapsed)
+
+    def _result(self, stance: Stance, mats: StanceMatrices, solution: Solution, proposed: np.ndarray,
+                feasible: bool, violation: float, reason: str, elapsed: float) -> ProjectionResult:
+        n = len(mats.legs)
+        local = solution.x[:3 * n].reshape(n, 3) * self.hexapod.params.weight
+        forces = mats.to_world(local)
+        factors = factors_of(mats.legs, local, mats.torques(local), mats.friction,
+                             self.hexapod.params.tau_max)
+        correction = float(np.linalg.norm((forces - proposed)[mats.legs]))
+        return ProjectionResult(feasible, solution.status, reason, forces, correction, violation,
+                                factors.s_mu, factors.s_tau, elapsed, solution.iterations)
+
+
+def _affine_shortcut(rows: ContactRows, a: np.ndarray, b: np.ndarray, target: np.ndarray,
+                     slope: np.ndarray) -> Solution | None:
+    """The projection onto the equilibrium plane alone, when it already meets every inequality.
+
+    It is then the exact answer (the nearest point of a subset that contains it), for the price
+    of one small linear solve instead of an interior-point run.
+    """
+    start = time.perf_counter()
+    eq = a[rows.equilibrium, :3 * rows.n]
+    residual = eq @ target - b[rows.equilibrium]
+    point = target - eq.T @ np.linalg.solve(eq @ eq.T, residual)
+    torques = a[rows.torque_upper, :3 * rows.n] @ point
+    local = point.reshape(rows.n, 3)
+    safe = (np.all(np.abs(torques) <= b[rows.torque_upper])
+            and np.all(-local[:, 0] <= b[rows.normal])
+            and np.all(np.hypot(local[:, 1], local[:, 2]) <= slope * local[:, 0]))
+    if not safe:
+        return None
+    return Solution("Solved", point, float(np.sum((point - target) ** 2)), 0, time.perf_counter() - start)
+
+
+@functools.lru_cache(maxsize=8)
+def _projector(params: HexapodParams) -> ForceProjector:
+    return ForceProjector(Hexapod(params))
+
+
+def project_forces(stance: Stance, proposed, hexapod: Hexapod | None = None, s_mu: float = DEFAULT_S_MU,
+                   s_tau: float = 1.0, min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE
+                   ) -> ProjectionResult:
+    """Nearest safe forces to ``proposed`` (6, 3) [N]; see :meth:`ForceProjector.project`.
+
+    Re-uses one :class:`ForceProjector` per robot parameter set, so repeated calls re-solve the
+    same Clarabel problems instead of rebuilding them.
+    """
+    params = hexapod.params if hexapod is not None else HexapodParams()
+    return _projector(params).project(stance, proposed, s_mu, s_tau, min_normal_force)
+
+

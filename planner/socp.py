@@ -1,0 +1,207 @@
+"""The contact-force SOCPs in force space, solved through Clarabel's own API (DESIGN §5).
+
+The force planner and the safety projection share one description of a stance's constraints,
+written in each stance toe's contact frame ``y_i = C_i f_i = (f_n, f_t1, f_t2)``:
+
+* equilibrium ``sum_i G_i C_i^T y_i = -[F_tot; M_tot]`` (eq. 3 summed: the gauge-free form),
+* torques ``tau_i = J_i^T C_i^T y_i`` bounded elementwise,
+* a minimum normal force ``f_n >= f_min``,
+* the friction cone shrunk by S_mu: ``||(f_t1, f_t2)|| <= (mu / S_mu) f_n``.
+
+The delta_wall commands are recovered afterwards from the forces (``planner.stiffness``).
+
+A :class:`ClarabelProblem` is built once per stance mask with a fixed sparsity pattern (every
+entry that can ever be non-zero is stored, zeros included) and then only re-solved with new data
+through ``DefaultSolver.update``: no rebuild per instant.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from planner.robot import Hexapod
+from planner.stance import Stance
+
+
+@dataclass(frozen=True, eq=False)
+class StanceMatrices:
+    """A stance's constraint data for its n stance legs, in local contact coordinates.
+
+    Attributes:
+        legs: indices of the stance legs, (n,).
+        frames: contact frames C_i of the stance toes, (n, 3, 3).
+        jacobians: world-frame Jacobians J_i of the stance legs, (n, 3, 3) [m/rad].
+        equilibrium: the map y -> wrench about the COM, (6, 3n).
+        torque_blocks: J_i^T C_i^T, mapping y_i -> tau_i, (n, 3, 3) [m].
+        load: external wrench about the COM, (6,) [N, N m].
+        friction: mu_i of each stance toe, (n,).
+    """
+
+    legs: np.ndarray
+    frames: np.ndarray
+    jacobians: np.ndarray
+    equilibrium: np.ndarray
+    torque_blocks: np.ndarray
+    load: np.ndarray
+    friction: np.ndarray
+
+    @classmethod
+    def of(cls, hexapod: Hexapod, stance: Stance) -> StanceMatrices:
+        legs = stance.legs
+        n = len(legs)
+        frames = stance.frames[legs]
+        p = (stance.toes[legs] - stance.com)[:, None, :]  # (n, 1, 3) against frame rows (n, 3, 3)
+        moments = np.empty((n, 3, 3))  # moments[k, c] = p_k x (row c of C_k)
+        moments[..., 0] = p[..., 1] * frames[..., 2] - p[..., 2] * frames[..., 1]
+        moments[..., 1] = p[..., 2] * frames[..., 0] - p[..., 0] * frames[..., 2]
+        moments[..., 2] = p[..., 0] * frames[..., 1] - p[..., 1] * frames[..., 0]
+        equilibrium = np.empty((6, 3 * n))
+        equilibrium[:3] = frames.transpose(2, 0, 1).reshape(3, 3 * n)
+        equilibrium[3:] = moments.transpose(2, 0, 1).reshape(3, 3 * n)
+        # The stance is validated already: skip the public method's checks on this hot path.
+        jac = stance.rotation_body_to_world @ hexapod._jacobian_batch(
+            hexapod._mount_yaw[legs], stance.joint_angles[legs])
+        torque_blocks = jac.transpose(0, 2, 1) @ frames.transpose(0, 2, 1)
+        return cls(legs, frames, jac, equilibrium, torque_blocks, stance.load(hexapod), stance.mu[legs])
+
+    def to_world(self, local: np.ndarray) -> np.ndarray:
+        """Local forces (n, 3) -> world forces (6, 3) with zeros for lifted legs [N]."""
+        forces = np.zeros((6, 3))
+        forces[self.legs] = (self.frames.transpose(0, 2, 1) @ local[:, :, None])[..., 0]
+        return forces
+
+    def to_local(self, forces: np.ndarray) -> np.ndarray:
+        """World forces (6, 3) -> local forces of the stance legs (n, 3) [N]."""
+        return (self.frames @ forces[self.legs][:, :, None])[..., 0]
+
+    def torques(self, local: np.ndarray) -> np.ndarray:
+        """Joint torques tau_i = J_i^T f_i of the stance legs from local forces, (n, 3) [N m]."""
+        return (self.torque_blocks @ local[:, :, None])[..., 0]
+
+
+class ContactRows:
+    """Row and column layout of a contact SOCP with n stance toes, shared by every problem here.
+
+    Columns: the 3n local forces y, then ``extra_cols`` problem-specific scalars (S_tau_inv, a
+    slack). Rows, in Clarabel's cone order: equilibrium (zero cone, 6), torque upper and lower
+    bounds (3n each), minimum normal force (n), ``extra_rows`` problem-specific inequalities
+    (all nonnegative cone), then one 3-row second-order cone per toe ``(c_i f_n, f_t1, f_t2)``.
+    """
+
+    def __init__(self, n: int, extra_cols: int = 0, extra_rows: int = 0) -> None:
+        self.n, self.nx = n, 3 * n + extra_cols
+        self.equilibrium = slice(0, 6)
+        self.torque_upper = slice(6, 6 + 3 * n)
+        self.torque_lower = slice(6 + 3 * n, 6 + 6 * n)
+        self.torques = slice(6, 6 + 6 * n)
+        self.normal = np.arange(6 + 6 * n, 6 + 7 * n)
+        self.extra = np.arange(6 + 7 * n, 6 + 7 * n + extra_rows)
+        self.cone = np.arange(6 + 7 * n + extra_rows, 6 + 10 * n + extra_rows)
+        self.m = 6 + 10 * n + extra_rows
+        self.extra_cols = np.arange(3 * n, self.nx)
+        k, r, c = np.meshgrid(np.arange(n), np.arange(3), np.arange(3), indexing="ij")
+        self._block_rows, self._block_cols = (3 * k + r).ravel(), (3 * k + c).ravel()
+
+    def cones(self) -> list:
+        nonnegative = 7 * self.n + len(self.extra)
+        return [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(nonnegative)] + [
+            clarabel.SecondOrderConeT(3) for _ in range(self.n)]
+
+    def pattern(self) -> np.ndarray:
+        """Structural non-zeros of the force columns, (m, nx); callers add their extra entries."""
+        n = self.n
+        pattern = np.zeros((self.m, self.nx), dtype=bool)
+        pattern[self.equilibrium, :3 * n] = True
+        pattern[6 + self._block_rows, self._block_cols] = True
+        pattern[6 + 3 * n + self._block_rows, self._block_cols] = True
+        pattern[self.normal, 3 * np.arange(n)] = True
+        pattern[self.cone, np.arange(3 * n)] = True
+        return pattern
+
+    def fill(self, mats: StanceMatrices, cone_slope: np.ndarray, torque_limit: float,
+             min_normal_force: float, force_unit: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """Dense A and b of the shared rows: ``cone_slope`` (n,) is mu_i / S_mu.
+
+        ``force_unit`` [N] is the unit of the force variables (e.g. the robot's weight): the
+        load, the torque limit [N m] and the minimum normal force [N] are expressed in it.
+        """
+        n = self.n
+        a = np.zeros((self.m, self.nx))
+        b = np.zeros(self.m)
+        a[self.equilibrium, :3 * n] = mats.equilibrium
+        b[self.equilibrium] = -mats.load / force_unit
+        blocks = mats.torque_blocks.ravel()
+        a[6 + self._block_rows, self._block_cols] = blocks
+        a[6 + 3 * n + self._block_rows, self._block_cols] = -blocks
+        b[self.torques] = torque_limit / force_unit
+        a[self.normal, 3 * np.arange(n)] = -1.0
+        b[self.normal] = -min_normal_force / force_unit
+        scale = np.ones(3 * n)
+        scale[0::3] = cone_slope
+        a[self.cone, np.arange(3 * n)] = -scale
+        return a, b
+
+
+@dataclass(frozen=True)
+class Solution:
+    """What Clarabel returned: status, primal x, objective, iterations and wall time [s]."""
+
+    status: str
+    x: np.ndarray
+    objective: float
+    iterations: int
+    solve_time: float
+
+    @property
+    def solved(self) -> bool:
+        return self.status in ("Solved", "AlmostSolved")
+
+
+def default_settings() -> clarabel.DefaultSettings:
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.presolve_enable = False  # keeps every row, so data updates stay allowed
+    # Refinement costs a third of the solve on these small, well-scaled problems; the tests check
+    # equilibrium and the cones to 1e-6 relative without it.
+    settings.iterative_refinement_enable = False
+    return settings
+
+
+class ClarabelProblem:
+    """``min 1/2 x^T P x + q^T x  s.t.  b - A x in K`` with fixed cones and sparsity pattern.
+
+    ``pattern`` (m, nx) marks every entry of A that may be non-zero; :meth:`solve` takes the dense
+    A, b, q of one instance (and optionally a dense P on the same fixed diagonal pattern) and
+    re-solves the one Clarabel solver with them.
+    """
+
+    def __init__(self, pattern: np.ndarray, cones: list, p_diagonal: np.ndarray,
+                 settings: clarabel.DefaultSettings | None = None) -> None:
+        self._cols, self._rows = np.nonzero(pattern.T)  # column-major order: CSC data order
+        indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
+        m, nx = pattern.shape
+        self._shape = (m, nx)
+        self._a = sp.csc_matrix((np.ones(len(self._rows)), self._rows, indptr), shape=(m, nx))
+        self._p = sp.diags(np.where(p_diagonal != 0, p_diagonal, 0.0), format="csc")
+        self._p_diagonal = p_diagonal
+        self._cones = cones
+        self._settings = settings or default_settings()
+        self._solver = None
+
+    def solve(self, a_dense: np.ndarray, b: np.ndarray, q: np.ndarray) -> Solution:
+        start = time.perf_counter()
+        data = a_dense[self._rows, self._cols]
+        if self._solver is None:
+            self._a.data[:] = data
+            self._solver = clarabel.DefaultSolver(self._p, q, self._a, b, self._cones, self._settings)
+        else:
+            self._solver.update(q=q, A=data, b=b)
+        result = self._solver.solve()
+        return Solution(str(result.status), np.asarray(result.x), float(result.obj_val),
+                        int(result.iterations), time.perf_counter() - start)
+

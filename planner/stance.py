@@ -1,0 +1,140 @@
+"""A stance: what the force planner, the safety factors and the projection need about one instant."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from planner.errors import InvalidInputError
+from planner.robot import N_LEGS, Hexapod
+
+_EYE3 = np.eye(3)
+
+
+def _checked(value, shape: tuple[int, ...], name: str) -> np.ndarray:
+    array = np.array(value, dtype=float)  # a copy: the stance never aliases the caller's arrays
+    if array.shape != shape:
+        raise InvalidInputError(f"Stance.{name} must have shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInputError(f"Stance.{name} contains NaN or inf")
+    return array
+
+
+def contact_frames(normals: np.ndarray) -> np.ndarray:
+    """Per-toe contact frames, shape (n, 3, 3): rows are (normal, tangent 1, tangent 2).
+
+    Tangent 1 is horizontal along the wall (z x n), tangent 2 = n x t1 points up the wall, so a
+    force's local coordinates are ``frames @ f = (f_n, f_t1, f_t2)``.
+    """
+    n = np.asarray(normals, dtype=float)
+    # Cross products written out: np.cross costs more than the rest of a force solve here.
+    t1 = np.zeros_like(n)
+    t1[:, 0], t1[:, 1] = -n[:, 1], n[:, 0]
+    norm = np.sqrt(t1[:, 0] ** 2 + t1[:, 1] ** 2)
+    flat = norm < 1e-9  # a horizontal wall has no "along the wall": use x instead (x cross n)
+    if np.any(flat):
+        t1[flat] = np.stack([np.zeros(flat.sum()), -n[flat, 2], n[flat, 1]], axis=1)
+        norm[flat] = np.linalg.norm(t1[flat], axis=1)
+    t1 /= norm[:, None]
+    t2 = np.empty_like(n)
+    t2[:, 0] = n[:, 1] * t1[:, 2] - n[:, 2] * t1[:, 1]
+    t2[:, 1] = n[:, 2] * t1[:, 0] - n[:, 0] * t1[:, 2]
+    t2[:, 2] = n[:, 0] * t1[:, 1] - n[:, 1] * t1[:, 0]
+    frames = np.empty((len(n), 3, 3))
+    frames[:, 0], frames[:, 1], frames[:, 2] = n, t1, t2
+    return frames
+
+
+@dataclass(frozen=True, eq=False)
+class Stance:
+    """The robot's contact state at one instant, in the world frame.
+
+    Attributes:
+        toes: toe positions, shape (6, 3) [m]; a lifted leg's row is ignored by the solvers.
+        normals: inward unit wall normals at the toes (wall -> robot), shape (6, 3).
+        joint_angles: joint angles of every leg, shape (6, 3) [rad].
+        in_stance: which legs touch a wall, shape (6,) bool; at least three.
+        mu: friction coefficient, a scalar or one per toe, shape (6,) (> 0).
+        com: centre of mass, shape (3,) [m]; moments are taken about it.
+        rotation_body_to_world: body orientation, shape (3, 3).
+        payload: extra mass carried at the centre of mass [kg].
+    """
+
+    toes: np.ndarray
+    normals: np.ndarray
+    joint_angles: np.ndarray
+    in_stance: np.ndarray = field(default_factory=lambda: np.ones(N_LEGS, dtype=bool))
+    mu: np.ndarray | float = 1.0
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rotation_body_to_world: np.ndarray = field(default_factory=lambda: np.eye(3))
+    payload: float = 0.0
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "toes", _checked(self.toes, (N_LEGS, 3), "toes"))
+        normals = _checked(self.normals, (N_LEGS, 3), "normals")
+        lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        if np.any(lengths < 1e-9):
+            raise InvalidInputError("Stance.normals has a zero row: give each toe its wall's normal")
+        set_(self, "normals", normals / lengths[:, None])
+        set_(self, "joint_angles", _checked(self.joint_angles, (N_LEGS, 3), "joint_angles"))
+        mask = np.asarray(self.in_stance)
+        if mask.shape != (N_LEGS,):
+            raise InvalidInputError(f"Stance.in_stance must have shape (6,), got {mask.shape}")
+        mask = mask.astype(bool)
+        if mask.sum() < 3:
+            raise InvalidInputError(
+                f"Stance.in_stance has {mask.sum()} legs in stance; the robot needs at least 3 to brace")
+        set_(self, "in_stance", mask)
+        mu = np.asarray(self.mu, dtype=float)
+        if mu.shape not in ((), (N_LEGS,)):
+            raise InvalidInputError(f"Stance.mu must be a scalar or have shape (6,), got {mu.shape}")
+        mu = np.full(N_LEGS, float(mu)) if mu.shape == () else mu.copy()
+        if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
+            raise InvalidInputError(f"Stance.mu must be positive (a friction coefficient), got {mu}; "
+                                    "a wall without friction cannot hold the robot")
+        set_(self, "mu", mu)
+        set_(self, "com", _checked(self.com, (3,), "com"))
+        rotation = _checked(self.rotation_body_to_world, (3, 3), "rotation_body_to_world")
+        if np.max(np.abs(rotation @ rotation.T - _EYE3)) > 1e-6:
+            raise InvalidInputError("Stance.rotation_body_to_world is not a rotation matrix")
+        set_(self, "rotation_body_to_world", rotation)
+        if not np.isfinite(self.payload) or self.payload < 0:
+            raise InvalidInputError(f"Stance.payload must be a non-negative mass [kg], got {self.payload}")
+
+    @property
+    def legs(self) -> np.ndarray:
+        """Indices of the legs in stance, shape (n,)."""
+        return np.flatnonzero(self.in_stance)
+
+    def toes_from_com(self) -> np.ndarray:
+        """Toe positions relative to the centre of mass, the p_i of eq. 5, shape (6, 3) [m]."""
+        return self.toes - self.com
+
+    @cached_property
+    def frames(self) -> np.ndarray:
+        """Contact frames of all six toes, (6, 3, 3); see :func:`contact_frames`."""
+        return contact_frames(self.normals)
+
+    def load(self, hexapod: Hexapod) -> np.ndarray:
+        """External wrench on the body about the COM, [F_tot, M_tot], shape (6,) [N, N m]: gravity."""
+        weight = (hexapod.params.mass + self.payload) * hexapod.params.gravity
+        return np.array([0.0, 0.0, -weight, 0.0, 0.0, 0.0])
+
+    @classmethod
+    def from_pose(cls, hexapod: Hexapod, toes, normals, com, rotation_body_to_world=None,
+                  in_stance=None, mu=1.0, payload: float = 0.0) -> Stance:
+        """Build a stance from toe positions and a body pose, solving IK (constraint E) per leg.
+
+        Raises :class:`~planner.errors.UnreachableError` naming the leg that cannot reach.
+        """
+        rotation = np.eye(3) if rotation_body_to_world is None else np.asarray(rotation_body_to_world)
+        toes = np.asarray(toes, dtype=float)
+        com = np.asarray(com, dtype=float)
+        if toes.shape != (N_LEGS, 3):
+            raise InvalidInputError(f"toes must have shape (6, 3), got {toes.shape}")
+        q = np.array([hexapod.inverse_kinematics(leg, toes[leg] - com, rotation) for leg in range(N_LEGS)])
+        mask = np.ones(N_LEGS, dtype=bool) if in_stance is None else in_stance
+        return cls(toes, normals, q, mask, mu, com, rotation, payload)

@@ -1,0 +1,130 @@
+import numpy as np
+import pytest
+
+from planner import ForcePlanner, Hexapod, InvalidInputError, Stance, safety_factors
+from planner.nominal import nominal_stance
+from planner.reference import force_plan_reference
+from planner.robot import rotation_matrix
+
+S_MU = 1.8
+
+
+def perturbed_stance(hexapod, rng, lifted=None, mu=1.0):
+    """A random feasible-looking stance: the nominal one with the body moved and tilted a little."""
+    com = rng.uniform(-0.03, 0.03, 3)
+    rotation = rotation_matrix(rng.uniform(-0.08, 0.08, 3))
+    base = nominal_stance(hexapod, mu=mu)
+    toes = base.toes + rng.uniform(-0.04, 0.04, (6, 3)) * [0, 1, 1]
+    mask = np.ones(6, dtype=bool)
+    if lifted is not None:
+        mask[lifted] = False
+    return Stance.from_pose(hexapod, toes, base.normals, com, rotation, in_stance=mask, mu=mu)
+
+
+def check_physics(hexapod, stance, result, s_mu=S_MU):
+    weight = hexapod.params.weight
+    forces = result.forces
+    p = stance.toes_from_com()
+    np.testing.assert_allclose(forces.sum(axis=0), [0, 0, weight], rtol=1e-6, atol=1e-6 * weight)
+    np.testing.assert_allclose(np.cross(p, forces).sum(axis=0), 0, atol=1e-6 * weight)
+    assert np.all(forces[~stance.in_stance] == 0)
+    legs = stance.legs
+    normal = np.einsum("ij,ij->i", forces[legs], stance.normals[legs])
+    tangential = np.linalg.norm(forces[legs] - normal[:, None] * stance.normals[legs], axis=1)
+    assert np.all(normal >= -1e-6)
+    assert np.all(tangential <= stance.mu[legs] / s_mu * normal * (1 + 1e-6) + 1e-6)
+    jac = hexapod.jacobians(stance.joint_angles, stance.rotation_body_to_world)
+    torques = np.einsum("nji,nj->ni", jac, forces)
+    assert np.all(np.abs(torques) <= hexapod.params.tau_max / 1.0 * (1 + 1e-6))
+    np.testing.assert_allclose(result.torques, torques, atol=1e-9)
+    factors = safety_factors(hexapod, stance, forces)
+    assert factors.s_mu >= s_mu * (1 - 1e-6) and factors.s_tau >= 1 - 1e-6
+    assert result.s_mu == pytest.approx(factors.s_mu) and result.s_tau == pytest.approx(factors.s_tau)
+
+
+def test_nominal_stance_forces_balance_gravity_and_push_into_both_walls():
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod)
+    result = ForcePlanner(hexapod).solve(stance)
+    assert result.found, result.reason
+    check_physics(hexapod, stance, result)
+    assert np.all(result.forces[:3, 0] > 0), "left-wall toes are pushed toward +x"
+    assert np.all(result.forces[3:, 0] < 0), "right-wall toes are pushed toward -x"
+    assert result.forces.shape == (6, 3)
+
+
+@pytest.mark.parametrize("lifted", [None, 0, 1, 2, 3, 4, 5])
+def test_random_stances_meet_every_constraint(rng, lifted):
+    hexapod = Hexapod()
+    planner = ForcePlanner(hexapod)
+    for _ in range(5):
+        stance = perturbed_stance(hexapod, rng, lifted)
+        result = planner.solve(stance)
+        assert result.found, result.reason
+        check_physics(hexapod, stance, result)
+
+
+def test_fast_path_agrees_with_cvxpy_reference(rng):
+    hexapod = Hexapod()
+    for normal_weight in (0.05, 0.3):
+        planner = ForcePlanner(hexapod, normal_weight=normal_weight)
+        for lifted in (None, 1, 3):
+            stance = perturbed_stance(hexapod, rng, lifted)
+            fast = planner.solve(stance)
+            reference = force_plan_reference(hexapod, stance, S_MU, normal_weight,
+                                             regularization=planner.regularization)
+            assert reference.status == "optimal"
+            assert fast.objective == pytest.approx(reference.objective, rel=1e-4, abs=1e-6)
+            scale = np.abs(reference.forces).max()
+            np.testing.assert_allclose(fast.forces, reference.forces, atol=1e-4 * scale)
+
+
+def test_normal_weight_trades_torque_for_friction_margin():
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod)
+    soft = ForcePlanner(hexapod, normal_weight=0.02).solve(stance)
+    hard = ForcePlanner(hexapod, normal_weight=1.0).solve(stance)
+    assert hard.forces_local[:, 0].sum() > soft.forces_local[:, 0].sum()
+    assert hard.s_tau < soft.s_tau
+    capped = ForcePlanner(hexapod, normal_weight=1.0, min_s_tau=2.0).solve(stance)
+    assert capped.s_tau >= 2.0 * (1 - 1e-6)
+
+
+def test_low_friction_is_an_infeasible_result_with_a_reason():
+    hexapod = Hexapod()
+    result = ForcePlanner(hexapod).solve(nominal_stance(hexapod, mu=0.1))
+    assert not result.found
+    assert "Infeasible" in result.status
+    assert "S_tau" in result.reason or "friction" in result.reason
+    assert np.all(result.forces == 0)
+
+
+def test_planner_is_reused_across_stances_and_masks(rng):
+    hexapod = Hexapod()
+    planner = ForcePlanner(hexapod)
+    first = planner.solve(perturbed_stance(hexapod, rng, 2))
+    planner.solve(perturbed_stance(hexapod, rng, None))
+    again = planner.solve(perturbed_stance(hexapod, np.random.default_rng(0), 2))
+    assert first.found and again.found
+    assert len(planner._problems) == 2
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"mu": 0.0}, "mu must be positive"), ({"mu": -1.0}, "mu must be positive"),
+    ({"toes": np.full((6, 3), np.nan)}, "NaN"), ({"toes": np.zeros((5, 3))}, "shape"),
+    ({"in_stance": np.array([1, 1, 0, 0, 0, 0], bool)}, "at least 3"),
+    ({"normals": np.zeros((6, 3))}, "zero row")])
+def test_bad_stances_raise_errors_that_say_what_to_change(change, match):
+    stance = nominal_stance(Hexapod())
+    fields = dict(toes=stance.toes, normals=stance.normals, joint_angles=stance.joint_angles,
+                  in_stance=stance.in_stance, mu=1.0)
+    fields.update(change)
+    with pytest.raises(InvalidInputError, match=match):
+        Stance(**fields)
+
+
+def test_bad_planner_settings_raise():
+    with pytest.raises(InvalidInputError, match="s_mu"):
+        ForcePlanner(s_mu=0.5)
+    with pytest.raises(InvalidInputError, match="Stance"):
+        ForcePlanner().solve("not a stance")

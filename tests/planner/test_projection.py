@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+
+from planner import ForcePlanner, Hexapod, InvalidInputError, project_forces, safety_factors
+from planner.nominal import nominal_stance
+from planner.reference import projection_reference
+
+
+def check_safe(hexapod, stance, forces, s_mu, s_tau, min_normal):
+    """An independent check of the safe set: equilibrium, shrunk cone, torque limit, f_n >= f_min."""
+    weight = hexapod.params.weight
+    np.testing.assert_allclose(forces.sum(axis=0), [0, 0, weight], rtol=1e-6, atol=1e-6 * weight)
+    np.testing.assert_allclose(np.cross(stance.toes_from_com(), forces).sum(axis=0), 0, atol=1e-6 * weight)
+    legs = stance.legs
+    normal = np.einsum("ij,ij->i", forces[legs], stance.normals[legs])
+    tangential = np.linalg.norm(forces[legs] - normal[:, None] * stance.normals[legs], axis=1)
+    assert np.all(normal >= min_normal * (1 - 1e-6))
+    assert np.all(tangential <= stance.mu[legs] / s_mu * normal * (1 + 1e-6) + 1e-6)
+    factors = safety_factors(hexapod, stance, forces)
+    assert factors.s_tau >= s_tau * (1 - 1e-6)
+
+
+@pytest.mark.parametrize("lifted", [None, 4])
+def test_random_proposals_come_out_safe_and_match_the_reference(rng, lifted):
+    hexapod = Hexapod()
+    mask = np.ones(6, bool)
+    if lifted is not None:
+        mask[lifted] = False
+    stance = nominal_stance(hexapod, in_stance=mask)
+    for _ in range(10):
+        proposed = rng.normal(scale=60.0, size=(6, 3))
+        result = project_forces(stance, proposed, s_mu=1.8, s_tau=1.2, min_normal_force=2.0)
+        assert result.feasible, result.reason
+        check_safe(hexapod, stance, result.forces, 1.8, 1.2, 2.0)
+        reference = projection_reference(hexapod, stance, proposed, 1.8, 1.2, 2.0)
+        scale = np.abs(reference.forces).max()
+        np.testing.assert_allclose(result.forces, reference.forces, atol=1e-4 * scale)
+        assert result.correction == pytest.approx(np.linalg.norm((result.forces - proposed)[stance.legs]))
+
+
+def test_safe_proposal_passes_unchanged():
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod)
+    safe = ForcePlanner(hexapod, s_mu=2.0).solve(stance).forces  # inside the 1.8 cone with room
+    result = project_forces(stance, safe, s_mu=1.8, min_normal_force=2.0)
+    assert result.feasible
+    np.testing.assert_allclose(result.forces, safe, atol=1e-9 * hexapod.params.weight)
+    assert result.correction < 1e-6
+
+
+def test_no_safe_forces_returns_the_least_violating_and_says_so():
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod, mu=0.05)
+    result = project_forces(stance, np.zeros((6, 3)))
+    assert not result.feasible
+    assert result.violation > 0 and "no forces satisfy" in result.reason
+    weight = hexapod.params.weight
+    np.testing.assert_allclose(result.forces.sum(axis=0), [0, 0, weight], atol=1e-5 * weight)
+
+
+def test_bad_proposals_raise():
+    stance = nominal_stance(Hexapod())
+    with pytest.raises(InvalidInputError, match="shape"):
+        project_forces(stance, np.zeros(18))
+    with pytest.raises(InvalidInputError, match="NaN"):
+        project_forces(stance, np.full((6, 3), np.nan))
+    with pytest.raises(InvalidInputError, match="s_tau"):
+        project_forces(stance, np.zeros((6, 3)), s_tau=0.5)

@@ -1,0 +1,118 @@
+import numpy as np
+import pytest
+
+from planner import Hexapod, HexapodParams, InvalidInputError, UnreachableError
+from planner.robot import linearized_rotation, rotation_matrix
+
+
+def random_joint_angles(rng, n):
+    """Joint angles within the limits whose toe is in front of the coxa axis.
+
+    Behind the axis (a folded leg reaching under the hip) IK's answer is the same toe with the
+    coxa turned half a turn, outside its limits: those configurations are not IK's workspace.
+    """
+    p = HexapodParams()
+    samples = []
+    while len(samples) < n:
+        q = np.array([rng.uniform(-p.coxa_limit, p.coxa_limit), rng.uniform(*p.femur_limits),
+                      rng.uniform(*p.tibia_limits)])
+        rho = p.coxa_length + p.femur_length * np.cos(q[1]) + p.tibia_length * np.cos(q[1] + q[2])
+        if rho > p.coxa_length:
+            samples.append(q)
+    return np.array(samples)
+
+
+def test_ik_inverts_fk_over_the_workspace(rng):
+    hexapod = Hexapod()
+    for leg in range(6):
+        for q in random_joint_angles(rng, 200):
+            toe = hexapod.forward_kinematics(leg, q)
+            np.testing.assert_allclose(hexapod.inverse_kinematics(leg, toe), q, atol=1e-9)
+
+
+def test_ik_inverts_fk_with_a_rotated_body(rng):
+    hexapod = Hexapod()
+    rotation = rotation_matrix([0.1, -0.05, 0.2])
+    for leg in range(6):
+        q = random_joint_angles(rng, 1)[0]
+        toe = hexapod.forward_kinematics(leg, q, rotation)
+        np.testing.assert_allclose(hexapod.inverse_kinematics(leg, toe, rotation), q, atol=1e-9)
+
+
+def test_jacobian_matches_finite_differences(rng):
+    hexapod = Hexapod()
+    eps = 1e-6
+    for leg in range(6):
+        q = random_joint_angles(rng, 1)[0]
+        numeric = np.column_stack([
+            (hexapod.forward_kinematics(leg, q + eps * e) - hexapod.forward_kinematics(leg, q - eps * e))
+            / (2 * eps) for e in np.eye(3)])
+        np.testing.assert_allclose(hexapod.jacobian(leg, q), numeric, atol=1e-8)
+        batch = hexapod.jacobians(np.tile(q, (6, 1)))[leg]
+        np.testing.assert_allclose(batch, numeric, atol=1e-8)
+
+
+def test_limb_stiffness_is_symmetric_positive_definite(rng):
+    hexapod = Hexapod()
+    for leg in range(6):
+        q = random_joint_angles(rng, 1)[0]
+        stiffness = hexapod.limb_stiffness(leg, q)
+        np.testing.assert_allclose(stiffness, stiffness.T, rtol=1e-9, atol=1e-6)
+        assert np.all(np.linalg.eigvalsh(stiffness) > 0)
+        # A force K dx at the toe needs joint torques k dq with dx = J dq (eq. 1 read backwards).
+        jac = hexapod.jacobian(leg, q)
+        dq = rng.normal(size=3) * 1e-3
+        np.testing.assert_allclose(jac.T @ stiffness @ jac @ dq,
+                                   np.asarray(hexapod.params.joint_stiffness) * dq, rtol=1e-6)
+
+
+def test_unreachable_target_says_which_leg_and_why():
+    hexapod = Hexapod()
+    with pytest.raises(UnreachableError, match="LM.*outside the leg's reach"):
+        hexapod.inverse_kinematics(1, [-2.0, 0.0, 0.0])
+    assert not hexapod.is_reachable(1, [-2.0, 0.0, 0.0])
+
+
+def test_workspace_ball_is_inside_the_reachable_set(rng):
+    hexapod = Hexapod()
+    p = hexapod.params
+    centers = p.workspace_centers()
+    for leg in range(6):
+        directions = rng.normal(size=(100, 3))
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        for point in centers[leg] + p.workspace_radius * rng.uniform(0, 1, (100, 1)) * directions:
+            assert hexapod.is_reachable(leg, point)
+
+
+def test_default_parameters_are_table_one():
+    p = HexapodParams()
+    table_one = (0.057, 0.195, 0.375, 10.3, 26.0)
+    assert (p.coxa_length, p.femur_length, p.tibia_length, p.mass, p.tau_max) == table_one
+    assert p.body_mass == pytest.approx(8.5)
+
+
+@pytest.mark.parametrize("kwargs", [{"mass": -1.0}, {"leg_mass": 2.0}, {"joint_stiffness": (1.0, 0.0, 1.0)},
+                                    {"mount_yaw": (0.0, 1.0)}])
+def test_bad_parameters_raise(kwargs):
+    with pytest.raises(InvalidInputError):
+        HexapodParams(**kwargs)
+
+
+def test_bad_joint_angles_raise():
+    hexapod = Hexapod()
+    with pytest.raises(InvalidInputError, match="shape"):
+        hexapod.forward_kinematics(0, [0.0, 0.0])
+    with pytest.raises(InvalidInputError, match="NaN"):
+        hexapod.jacobian(0, [0.0, np.nan, 0.0])
+    with pytest.raises(InvalidInputError, match="leg must be"):
+        hexapod.forward_kinematics(6, [0.0, 0.0, 0.0])
+
+
+def test_linearised_rotation_is_within_three_percent_below_ten_degrees(rng):
+    """Paper, eq. 9: under 3 % (Frobenius, relative) for rotations smaller than 10 degrees."""
+    for _ in range(200):
+        angles = rng.normal(size=3)
+        angles *= np.deg2rad(10) * rng.uniform(0, 1) / np.linalg.norm(angles)
+        exact = rotation_matrix(angles)
+        error = np.linalg.norm(linearized_rotation(angles) - exact) / np.linalg.norm(exact)
+        assert error < 0.03
