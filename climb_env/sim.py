@@ -19,6 +19,7 @@ contact regions lying on that box.
 
 from __future__ import annotations
 
+import itertools
 import os
 import tempfile
 import warnings
@@ -33,8 +34,10 @@ from planner.terrain import Box, Terrain
 
 TOE_FRICTION = 1.0
 """Lateral friction coefficient of the toe spheres; the walls carry ``mu / TOE_FRICTION``."""
-ROLLING_FRICTION = 0.001
-"""Rolling and spinning friction of toes and walls (DESIGN §6: at most 0.005)."""
+ROLLING_FRICTION = 0.0
+"""Rolling and spinning friction of toes and walls (DESIGN §6: at most 0.005). Zero: the toe is
+welded to the tibia, so it cannot roll, and any non-zero value adds rolling and spinning
+constraints to every contact, which made ``stepSimulation`` 2.7x slower here."""
 LEG_FRICTION = 0.5
 """Lateral friction of the non-toe links (legs and body), should they touch a wall."""
 N_JOINTS = 3 * N_LEGS
@@ -210,7 +213,7 @@ class ClimbSim:
             info = pb.getJointInfo(self._robot, j, physicsClientId=c)
             by_joint[info[1].decode()] = j
             by_link[info[12].decode()] = j
-        self._joint_ids = [by_joint[name] for name in joint_names()]
+        self._joint_ids = tuple(by_joint[name] for name in joint_names())
         self._toe_ids = [by_link[name] for name in toe_link_names()]
         self._toe_of_link = {link: leg for leg, link in enumerate(self._toe_ids)}
 
@@ -231,6 +234,7 @@ class ClimbSim:
         self._tau_max = float(self.params.tau_max)
         self._targets = np.zeros(N_JOINTS)
         self._torque_history: list[list[float]] = []
+        self._joint_state_cache: tuple | None = None  # joint states after the last substep
         self._hold = None
         self._walls: list[int] = []
         self.set_terrain(terrain)
@@ -335,6 +339,7 @@ class ClimbSim:
             raise ValueError("ramp_time and release_time must be non-negative [s]")
 
         self._remove_hold()
+        self.sync()
         orientation = _quaternion_from_matrix(rotation)
         pb.resetBasePositionAndOrientation(self._robot, position.tolist(), orientation, physicsClientId=c)
         pb.resetBaseVelocity(self._robot, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
@@ -386,24 +391,32 @@ class ClimbSim:
     def _run_substeps(self, n: int) -> None:
         """``n`` physics substeps, each with the PD torque computed from the joint state before it.
 
-        The hot loop of the simulator: plain Python floats on cached locals are ~3x cheaper than
-        numpy on 18-element arrays here, and one batched read and one batched write per substep.
+        The hot loop of the simulator. The joint state read after each substep serves the next
+        one (and :meth:`joint_states`), so a control step makes ``substeps`` reads and writes in
+        all; plain Python floats on cached locals are ~3x cheaper than numpy on 18 joints here.
         """
         c, robot, ids = self._client, self._robot, self._joint_ids
-        gains = list(zip(self._kp.tolist(), self._kd.tolist(), self._targets.tolist(), strict=True))
+        gains = tuple(zip(self._kp.tolist(), self._kd.tolist(), self._targets.tolist(), strict=True))
         limit = self._tau_max
         get_states, set_motors, step = pb.getJointStates, pb.setJointMotorControlArray, pb.stepSimulation
         torque_mode = pb.TORQUE_CONTROL
         history = self._torque_history
+        states = self._joint_state_cache if self._joint_state_cache is not None else get_states(robot, ids, c)
         for _ in range(n):
-            states = get_states(robot, ids, physicsClientId=c)
             tau = []
-            for (kp, kd, target), state in zip(gains, states, strict=True):
+            for (kp, kd, target), state in zip(gains, states):
                 value = kp * (target - state[0]) - kd * state[1]
                 tau.append(limit if value > limit else (-limit if value < -limit else value))
             set_motors(robot, ids, torque_mode, forces=tau, physicsClientId=c)
-            step(physicsClientId=c)
+            step(c)
             history.append(tau)
+            states = get_states(robot, ids, c)
+        self._joint_state_cache = states
+
+    def sync(self) -> None:
+        """Forget the cached joint state: call it after changing the PyBullet state directly
+        (``restoreState``, ``resetJointState`` through :attr:`client_id`)."""
+        self._joint_state_cache = None
 
     def step(self) -> None:
         """One control step: ``substeps`` physics substeps, each with a fresh PD torque."""
@@ -423,13 +436,15 @@ class ClimbSim:
         c = self._client
         position, orientation = pb.getBasePositionAndOrientation(self._robot, physicsClientId=c)
         linear, angular = pb.getBaseVelocity(self._robot, physicsClientId=c)
-        rotation = np.array(pb.getMatrixFromQuaternion(orientation, physicsClientId=c)).reshape(3, 3)
-        return BodyState(np.array(position), np.array(orientation), rotation, np.array(linear),
-                         np.array(angular))
+        rotation = pb.getMatrixFromQuaternion(orientation, physicsClientId=c)
+        data = np.array(position + orientation + linear + angular + rotation)  # one conversion
+        return BodyState(data[0:3], data[3:7], data[13:22].reshape(3, 3), data[7:10], data[10:13])
 
     def joint_states(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles [rad] and velocities [rad/s] now, each (6, 3)."""
-        states = pb.getJointStates(self._robot, self._joint_ids, physicsClientId=self._client)
+        states = self._joint_state_cache
+        if states is None:
+            states = pb.getJointStates(self._robot, self._joint_ids, physicsClientId=self._client)
         q = np.array([s[0] for s in states]).reshape(N_LEGS, 3)
         qdot = np.array([s[1] for s in states]).reshape(N_LEGS, 3)
         return q, qdot
@@ -446,7 +461,9 @@ class ClimbSim:
         """Largest |torque| of each joint over the substeps of the last control step, (6, 3) [N m]."""
         if not self._torque_history:
             return np.zeros((N_LEGS, 3))
-        return np.abs(np.array(self._torque_history)).max(axis=0).reshape(N_LEGS, 3)
+        history = self._torque_history
+        flat = np.fromiter(itertools.chain.from_iterable(history), float, len(history) * N_JOINTS)
+        return np.abs(flat.reshape(len(history), N_JOINTS)).max(axis=0).reshape(N_LEGS, 3)
 
     def toe_positions(self) -> np.ndarray:
         """Centres of the toe spheres in the world frame, (6, 3) [m]."""

@@ -8,7 +8,7 @@ import pybullet as pb
 import pytest
 
 from climb_env.sim import TOE_FRICTION, ClimbSim, wall_friction
-from planner import scenarios
+from planner import ForcePlanner, Stance, scenarios
 from planner.robot import LEFT_LEGS, RIGHT_LEGS, Hexapod
 
 NORMAL_FORCE = 50.0
@@ -102,6 +102,25 @@ def test_stiffness_model_targets_realise_the_commanded_forces(held):
     """Servo targets q - k^-1 J^T f make the walls push with f, toe by toe."""
     measured = held["contacts"].forces
     np.testing.assert_allclose(measured, held["forces"], atol=0.1 * NORMAL_FORCE)
+
+
+def test_force_planner_targets_hold_and_realise_the_planned_forces(parallel, hexapod):
+    """The force planner's joint targets, executed by the PD servos, give its forces back."""
+    toes, q, _, _ = braced_start(parallel, hexapod)
+    normals = np.array([parallel.regions_on("left" if leg in LEFT_LEGS else "right")[0].normal
+                        for leg in range(6)])
+    plan = ForcePlanner(hexapod).solve(Stance(toes, normals, q, mu=1.0, com=parallel.start_com))
+    assert plan.found, plan.reason
+    with ClimbSim(parallel, hexapod.params) as sim:
+        sim.reset(parallel.start_com, np.eye(3), q, plan.joint_targets)
+        start = sim.toe_positions()
+        for _ in range(int(round(1.0 / sim.control_dt))):
+            sim.step()
+        measured = sim.toe_contacts().forces
+        slip = np.linalg.norm(sim.toe_positions() - start, axis=1)
+        drop = parallel.start_com[2] - sim.body_state().position[2]
+    assert drop < 0.02 and slip.max() < 3e-3
+    np.testing.assert_allclose(measured, plan.forces, atol=0.05 * hexapod.params.weight)
 
 
 def test_contact_points_are_a_toe_radius_from_the_toe_centres(held, hexapod):

@@ -1,0 +1,115 @@
+"""Cost of one control step of the simulator against the bare ``stepSimulation`` calls it contains.
+
+Issue 4's target: a control step costs at most 1.3x its ``substeps`` bare ``stepSimulation`` calls
+(~1,000 steps/s at 8 substeps of 1/240 s on one core), without rendering.
+
+Every sample starts from the same saved state (the robot braced between the parallel walls with
+the force planner's servo targets, the preload built up), so the physics each variant pays for
+is the same: six loaded toe contacts.
+"bare" times only the ``stepSimulation`` calls, with the saved state's servo torques re-applied
+(untimed) before each, so that the robot stays on the walls as it does under the PD loop. The
+variants are timed round-robin, so a load change on the machine hits them alike.
+
+    python bench/env_step.py [--samples 300] [--substeps 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pybullet as pb
+
+from climb_env.sim import ClimbSim
+from planner import ForcePlanner, Hexapod, Stance, scenarios
+from planner.robot import LEFT_LEGS
+
+
+def braced_stance(terrain, hexapod: Hexapod) -> Stance:
+    """All six toes on the walls, each at the projection of its workspace centre (the sphere's
+    centre a toe radius off the face), the body at the terrain's start."""
+    params, com = hexapod.params, terrain.start_com
+    toes, normals = np.empty((6, 3)), np.empty((6, 3))
+    for leg in range(6):
+        normals[leg], offset = terrain.regions_on("left" if leg in LEFT_LEGS else "right")[0].plane()
+        centre = com + params.workspace_centers()[leg]
+        toes[leg] = centre - (normals[leg] @ centre - offset - params.toe_radius) * normals[leg]
+    return Stance.from_pose(hexapod, toes, normals, com)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--samples", type=int, default=300, help="timed control steps per variant")
+    parser.add_argument("--substeps", type=int, default=8, help="physics substeps per control step")
+    args = parser.parse_args()
+
+    hexapod = Hexapod()
+    terrain = scenarios.parallel()
+    sim = ClimbSim(terrain, hexapod.params, substeps=args.substeps)
+    stance = braced_stance(terrain, hexapod)
+    plan = ForcePlanner(hexapod).solve(stance)
+    if not plan.found:
+        raise RuntimeError(f"the force planner found no bracing forces: {plan.reason}")
+    sim.reset(stance.com, stance.rotation_body_to_world, stance.joint_angles, plan.joint_targets)
+    for _ in range(10):
+        sim.step()
+    client, n = sim.client_id, sim.substeps
+    saved = pb.saveState(physicsClientId=client)
+
+    robot, joints = sim.robot_id, sim._joint_ids
+    held_torques = sim.applied_torques.ravel().tolist()
+
+    def bare() -> float:
+        # The servo torques of the saved state re-applied, untimed, before each substep: without
+        # them the robot drops off the walls at once, and contact-free substeps cost a third.
+        elapsed = 0.0
+        for _ in range(n):
+            pb.setJointMotorControlArray(robot, joints, pb.TORQUE_CONTROL, forces=held_torques,
+                                         physicsClientId=client)
+            start = time.perf_counter()
+            pb.stepSimulation(physicsClientId=client)
+            elapsed += time.perf_counter() - start
+        return elapsed
+
+    def step_with_contacts() -> None:
+        sim.step()
+        sim.toe_contacts()
+
+    def step_with_observation() -> None:
+        sim.step()
+        sim.toe_contacts()
+        sim.body_state()
+        sim.joint_states()
+        sim.toe_positions()
+        sim.peak_torques  # noqa: B018 -- a property that computes
+
+    variants = {
+        f"bare stepSimulation x{n}": bare,
+        "control step (PD every substep)": sim.step,
+        "  + contact readout": step_with_contacts,
+        "  + contacts, body, joints, toes, torques": step_with_observation,
+    }
+    times = {name: [] for name in variants}
+    for _ in range(args.samples):
+        for name, run in variants.items():
+            pb.restoreState(saved, physicsClientId=client)
+            sim.sync()
+            start = time.perf_counter()
+            inner = run()
+            times[name].append(inner if inner is not None else time.perf_counter() - start)
+    sim.close()
+
+    bare_time = np.median(times[f"bare stepSimulation x{n}"])
+    print(f"{args.samples} samples per variant, {n} substeps of {sim.time_step:.5f} s, braced on "
+          f"'{terrain.name}' (median per control step)")
+    print(f"{'variant':44s} {'ms/step':>8s} {'steps/s':>8s} {'x bare':>7s}")
+    for name, samples in times.items():
+        median = np.median(samples)
+        print(f"{name:44s} {1e3 * median:8.3f} {1 / median:8.0f} {median / bare_time:7.2f}")
+    print("target: control step <= 1.30 x bare")
+
+
+if __name__ == "__main__":
+    main()
