@@ -7,9 +7,9 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from climb_env.sim import TOE_FRICTION, ClimbSim, wall_friction
+from climb_env.sim import TOE_FRICTION, ClimbSim, _quaternion_from_matrix, wall_friction
 from planner import ForcePlanner, Stance, scenarios
-from planner.robot import LEFT_LEGS, RIGHT_LEGS, Hexapod
+from planner.robot import LEFT_LEGS, RIGHT_LEGS, Hexapod, rotation_matrix
 
 NORMAL_FORCE = 50.0
 """Preload of each toe against its wall in the hand-made equilibrium [N]."""
@@ -268,3 +268,24 @@ def test_bad_pose_is_refused(parallel, hexapod):
             sim.reset(parallel.start_com, 2 * np.eye(3), q)
         with pytest.raises(ValueError, match="body_position"):
             sim.reset([0.0, np.nan, 0.5], np.eye(3), q)
+
+
+@pytest.mark.parametrize("name", ["parallel", "steps", "obstacle", "angled"])
+def test_every_scenario_builds_one_wall_per_box_with_its_regions_friction(name, hexapod):
+    terrain = scenarios.by_name(name).with_mu(0.7)
+    with ClimbSim(terrain, hexapod.params) as sim:
+        assert len(sim.wall_ids) == len(terrain.boxes)
+        toe = pb.getDynamicsInfo(sim.robot_id, sim._toe_ids[0], physicsClientId=sim.client_id)[1]
+        for wall, box in zip(sim.wall_ids, terrain.boxes, strict=True):
+            assert pb.getDynamicsInfo(wall, -1, physicsClientId=sim.client_id)[1] * toe == pytest.approx(0.7)
+            position, orientation = pb.getBasePositionAndOrientation(wall, physicsClientId=sim.client_id)
+            np.testing.assert_allclose(position, box.center, atol=1e-9)
+            rotation = np.array(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+            np.testing.assert_allclose(rotation, box.rotation(), atol=1e-9)
+
+
+def test_body_orientation_round_trips_through_pybullet(rng):
+    for rpy in rng.uniform(-np.pi, np.pi, size=(50, 3)) * [1.0, 0.5, 1.0]:
+        rotation = rotation_matrix(rpy)
+        back = np.array(pb.getMatrixFromQuaternion(_quaternion_from_matrix(rotation))).reshape(3, 3)
+        np.testing.assert_allclose(back, rotation, atol=1e-12)
