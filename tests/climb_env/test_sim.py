@@ -212,13 +212,17 @@ def test_create_close_cycles_leave_no_client_or_memory_behind(parallel, hexapod)
         sim.close()
         return client
 
+    def connected() -> list[int]:
+        return [c for c in range(64) if pb.isConnected(c)]
+
     for _ in range(5):  # warm-up: first allocations of pybullet and numpy
         cycle()
     gc.collect()
-    before = _resident_memory()
+    before, open_before = _resident_memory(), connected()
     clients = [cycle() for _ in range(100)]
     gc.collect()
     growth = _resident_memory() - before
+    assert connected() == open_before  # PyBullet reuses freed ids: count the open ones too
     assert not any(pb.isConnected(c) for c in clients)
     assert all(pb.getConnectionInfo(c)["isConnected"] == 0 for c in clients)
     assert growth < 20e6, f"resident memory grew by {growth / 1e6:.1f} MB over 100 cycles"
