@@ -41,6 +41,33 @@ def demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def plan(args: argparse.Namespace) -> int:
+    from planner import scenarios
+    from planner.climb import plan_climb
+    from planner.posture import PosturePlanner
+    from planner.terrain import Terrain
+
+    terrain = Terrain.load(args.terrain) if args.terrain else scenarios.by_name(args.scenario)
+    if args.mu is not None:
+        terrain = terrain.with_mu(args.mu)
+    hexapod = Hexapod()
+    result = plan_climb(terrain, args.rounds, hexapod=hexapod,
+                        posture_planner=PosturePlanner(hexapod.params, interleaved=args.interleaved),
+                        force_planner=ForcePlanner(hexapod, s_mu=args.s_mu, normal_weight=args.normal_weight,
+                                                   min_s_tau=args.min_s_tau),
+                        method=args.method, solver=args.solver, time_limit=args.time_limit, progress=True)
+    print(result.statistics_table())
+    if args.save:
+        result.save(args.save)
+        print(f"plan saved to {args.save}")
+    if args.plot and result.rounds:
+        from planner.plots import plot_plan
+
+        plot_plan(result, args.plot)
+        print(f"plot saved to {args.plot}")
+    return 0 if result.found else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m planner", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -52,6 +79,26 @@ def main(argv: list[str] | None = None) -> int:
                         help="w times m g: worth of one robot weight of normal force")
     p_demo.add_argument("--lift", choices=LEG_NAMES, help="lift this leg (5 legs in stance)")
     p_demo.set_defaults(run=demo)
+
+    from planner.scenarios import BUILT_IN
+
+    p_plan = sub.add_parser("plan", help="plan a climb (postures, then forces at every gait instant)")
+    p_plan.add_argument("--scenario", choices=sorted(BUILT_IN), default="parallel", help="built-in walls")
+    p_plan.add_argument("--terrain", help="a terrain file (JSON or YAML) instead of a built-in scenario")
+    p_plan.add_argument("--rounds", type=int, default=6, help="number of postures M to plan")
+    p_plan.add_argument("--method", choices=("micp", "nlp"), default="micp", help="posture planner method")
+    p_plan.add_argument("--solver", choices=("scip", "bnb", "gurobi"), default="scip",
+                        help="MICP solver (gurobi only with a full licence)")
+    p_plan.add_argument("--time-limit", type=float, default=60.0, help="posture solver time limit [s]")
+    p_plan.add_argument("--mu", type=float, help="override the terrain's friction coefficient")
+    p_plan.add_argument("--s-mu", type=float, default=DEFAULT_S_MU, help="friction safety factor S_mu")
+    p_plan.add_argument("--normal-weight", type=float, default=0.1, help="force planner weight (w m g)")
+    p_plan.add_argument("--min-s-tau", type=float, default=1.0, help="least torque safety factor")
+    p_plan.add_argument("--interleaved", action="store_true",
+                        help="the paper's lift-push-lift gait (a stricter posture problem)")
+    p_plan.add_argument("--plot", help="write the Fig. 1 view and the torque / mu_c curves to this PNG")
+    p_plan.add_argument("--save", help="write the plan to this JSON file")
+    p_plan.set_defaults(run=plan)
     args = parser.parse_args(argv)
     return args.run(args)
 
