@@ -27,14 +27,14 @@ from planner.robot import LEFT_LEGS
 
 
 def braced_stance(terrain, hexapod: Hexapod) -> Stance:
-    """All six toes on the walls, each at the projection of its workspace centre (the sphere's
-    centre a toe radius off the face), the body at the terrain's start."""
+    """All six toes on the walls, each at the projection of its workspace centre onto its contact
+    region (the simulated face is a toe radius behind it), the body at the terrain's start."""
     params, com = hexapod.params, terrain.start_com
     toes, normals = np.empty((6, 3)), np.empty((6, 3))
     for leg in range(6):
         normals[leg], offset = terrain.regions_on("left" if leg in LEFT_LEGS else "right")[0].plane()
         centre = com + params.workspace_centers()[leg]
-        toes[leg] = centre - (normals[leg] @ centre - offset - params.toe_radius) * normals[leg]
+        toes[leg] = centre - (normals[leg] @ centre - offset) * normals[leg]
     return Stance.from_pose(hexapod, toes, normals, com)
 
 

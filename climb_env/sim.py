@@ -9,8 +9,10 @@ substep (the default motors are disabled; a torque command lasts one ``stepSimul
 Frames and units follow DESIGN §3: world z up, SI units. Arrays per leg have shape (6, ...) in
 the leg order ``LF, LM, LB, RF, RM, RB``; joint arrays are (6, 3) (coxa, femur, tibia). Contact
 forces are the forces the wall exerts **on** each toe, in the world frame. Toe positions are the
-centres of the toe spheres (the planner's toe points); a toe touching a wall has its centre
-``toe_radius`` off the wall's face.
+centres of the toe spheres, which are the planner's toe points: the planner puts a toe's point on
+a contact region, so every simulated box carrying regions sits ``toe_radius`` further out (along
+its regions' normal) than the terrain's box (:func:`wall_offsets`). A toe whose centre is on a
+region then touches the wall, and planned toe positions are exactly simulated sphere centres.
 
 Friction: PyBullet multiplies the two bodies' lateral friction coefficients, so the toes get
 :data:`TOE_FRICTION` and each wall box ``mu / TOE_FRICTION``, where ``mu`` is the friction of the
@@ -155,6 +157,23 @@ def wall_friction(terrain: Terrain) -> list[float]:
     return result
 
 
+def wall_offsets(terrain: Terrain, distance: float) -> list[np.ndarray]:
+    """Displacement of each of ``terrain.boxes`` that moves its contact faces ``distance`` [m] outward.
+
+    A box carrying regions moves by ``-distance`` along their (mean) inward normal, away from the
+    robot; a box carrying none (an obstacle between the walls) stays. Returns (3,) vectors [m].
+    """
+    result = []
+    for box in terrain.boxes:
+        normals = [r.normal for r in terrain.regions if all(_box_holds(box, v) for v in r.vertices)]
+        if not normals:
+            result.append(np.zeros(3))
+            continue
+        mean = np.mean(normals, axis=0)
+        result.append(-distance * mean / np.linalg.norm(mean))
+    return result
+
+
 class ClimbSim:
     """The hexapod and the walls of one terrain in one PyBullet client.
 
@@ -239,8 +258,13 @@ class ClimbSim:
         self._walls: list[int] = []
         self.set_terrain(terrain)
 
-    def set_terrain(self, terrain: Terrain) -> None:
-        """Replace the walls by those of ``terrain`` (the robot stays); call :meth:`reset` after."""
+    def set_terrain(self, terrain: Terrain, widen: float = 0.0) -> None:
+        """Replace the walls by those of ``terrain`` (the robot stays); call :meth:`reset` after.
+
+        Every box carrying contact regions is moved outward by ``params.toe_radius`` (module
+        docstring) plus ``widen`` [m]: ``widen`` > 0 makes the gap ``2 widen`` wider than planned
+        (randomisation); the planned toe points then lie ``widen`` in front of the faces.
+        """
         if not isinstance(terrain, Terrain):
             raise TypeError(f"terrain must be a planner.terrain.Terrain, got {type(terrain).__name__}")
         if not terrain.boxes:
@@ -250,18 +274,22 @@ class ClimbSim:
         for body in self._walls:
             pb.removeBody(body, physicsClientId=c)
         self._walls = []
-        for box, mu in zip(terrain.boxes, wall_friction(terrain), strict=True):
+        if not np.isfinite(widen):
+            raise ValueError(f"widen must be a finite distance [m], got {widen}")
+        offsets = wall_offsets(terrain, self.params.toe_radius + float(widen))
+        for box, mu, offset in zip(terrain.boxes, wall_friction(terrain), offsets, strict=True):
             half = box.half_extents.tolist()
             collision = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
             visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.75, 0.7, 0.6, 1.0],
                                           physicsClientId=c)
             orientation = pb.getQuaternionFromEuler([0.0, 0.0, box.yaw])
-            body = pb.createMultiBody(0.0, collision, visual, box.center.tolist(), orientation,
+            body = pb.createMultiBody(0.0, collision, visual, (box.center + offset).tolist(), orientation,
                                       physicsClientId=c)
             pb.changeDynamics(body, -1, lateralFriction=mu / TOE_FRICTION, rollingFriction=ROLLING_FRICTION,
                               spinningFriction=ROLLING_FRICTION, restitution=0.0, physicsClientId=c)
             self._walls.append(body)
         self.terrain = terrain
+        self.widen = float(widen)
 
     def set_wall_friction(self, mu: float) -> None:
         """Give every wall the friction coefficient ``mu`` with the toes (e.g. to randomise it)."""
@@ -316,7 +344,7 @@ class ClimbSim:
         held there by a fixed constraint while the servo targets ramp from ``joint_angles`` to
         ``joint_targets`` and gravity from 0 to g (the preload builds up against the walls before
         the legs' weight pulls them off), then released gradually. The toes should be at the
-        walls: their centres ``toe_radius`` off a face.
+        walls: their centres on the terrain's contact regions (module docstring).
 
         Args:
             body_position: body origin in the world frame, (3,) [m].

@@ -7,7 +7,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from climb_env.sim import TOE_FRICTION, ClimbSim, _quaternion_from_matrix, wall_friction
+from climb_env.sim import TOE_FRICTION, ClimbSim, _quaternion_from_matrix, wall_friction, wall_offsets
 from planner import ForcePlanner, Stance, scenarios
 from planner.robot import LEFT_LEGS, RIGHT_LEGS, Hexapod, rotation_matrix
 
@@ -18,9 +18,10 @@ NORMAL_FORCE = 50.0
 def braced_start(terrain, hexapod: Hexapod, normal_force: float = NORMAL_FORCE):
     """A stance on the walls and the servo targets realising a hand-made equilibrium.
 
-    Each toe sits on the projection of its workspace centre onto its wall (the sphere's centre a
-    toe radius off the face) and is given ``normal_force`` into the robot plus ``m g / 6`` up;
-    the targets are ``q - k^-1 J^T f`` (the stiffness model). Returns (toes, q, targets, forces).
+    Each toe sits on the projection of its workspace centre onto its wall's contact region (the
+    simulated wall is a toe radius further out, so the sphere touches it) and is given
+    ``normal_force`` into the robot plus ``m g / 6`` up; the targets are ``q - k^-1 J^T f`` (the
+    stiffness model). Returns (toes, q, targets, forces).
     """
     params = hexapod.params
     com = terrain.start_com
@@ -29,7 +30,7 @@ def braced_start(terrain, hexapod: Hexapod, normal_force: float = NORMAL_FORCE):
         region = terrain.regions_on("left" if leg in LEFT_LEGS else "right")[0]
         normal, offset = region.plane()
         centre = com + params.workspace_centers()[leg]
-        toes[leg] = centre - (normal @ centre - offset - params.toe_radius) * normal
+        toes[leg] = centre - (normal @ centre - offset) * normal
         q[leg] = hexapod.inverse_kinematics(leg, toes[leg] - com)
         forces[leg] = normal_force * normal + [0.0, 0.0, params.weight / 6]
     jacobians = hexapod.jacobians(q)
@@ -253,7 +254,13 @@ def test_set_terrain_rebuilds_the_walls(hexapod):
         assert len(sim.wall_ids) == len(wide.boxes)
         lows = [pb.getAABB(w, physicsClientId=sim.client_id)[0][0] for w in sim.wall_ids]
         highs = [pb.getAABB(w, physicsClientId=sim.client_id)[1][0] for w in sim.wall_ids]
-        assert min(highs) == pytest.approx(-0.75, abs=0.01) and max(lows) == pytest.approx(0.75, abs=0.01)
+        # The faces sit a toe radius behind the contact regions (x = +-0.75).
+        radius = hexapod.params.toe_radius
+        assert min(highs) == pytest.approx(-0.75 - radius, abs=1e-3)
+        assert max(lows) == pytest.approx(0.75 + radius, abs=1e-3)
+        sim.set_terrain(wide, widen=0.01)
+        highs = [pb.getAABB(w, physicsClientId=sim.client_id)[1][0] for w in sim.wall_ids]
+        assert min(highs) == pytest.approx(-0.76 - radius, abs=1e-3)
 
 
 @pytest.mark.parametrize("bad", [np.full((6, 3), np.nan), np.zeros((6, 2)), np.zeros(18)])
@@ -276,14 +283,16 @@ def test_bad_pose_is_refused(parallel, hexapod):
 
 @pytest.mark.parametrize("name", ["parallel", "steps", "obstacle", "angled"])
 def test_every_scenario_builds_one_wall_per_box_with_its_regions_friction(name, hexapod):
+    """Each box is built with its regions' friction, a toe radius behind the regions on it."""
     terrain = scenarios.by_name(name).with_mu(0.7)
     with ClimbSim(terrain, hexapod.params) as sim:
         assert len(sim.wall_ids) == len(terrain.boxes)
         toe = pb.getDynamicsInfo(sim.robot_id, sim._toe_ids[0], physicsClientId=sim.client_id)[1]
-        for wall, box in zip(sim.wall_ids, terrain.boxes, strict=True):
+        offsets = wall_offsets(terrain, hexapod.params.toe_radius)
+        for wall, box, offset in zip(sim.wall_ids, terrain.boxes, offsets, strict=True):
             assert pb.getDynamicsInfo(wall, -1, physicsClientId=sim.client_id)[1] * toe == pytest.approx(0.7)
             position, orientation = pb.getBasePositionAndOrientation(wall, physicsClientId=sim.client_id)
-            np.testing.assert_allclose(position, box.center, atol=1e-9)
+            np.testing.assert_allclose(position, box.center + offset, atol=1e-9)
             rotation = np.array(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
             np.testing.assert_allclose(rotation, box.rotation(), atol=1e-9)
 
