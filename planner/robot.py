@@ -16,6 +16,7 @@ IK takes the knee-up branch (q3 < 0: the femur rises, the tibia comes down to th
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -213,25 +214,23 @@ class Hexapod:
         return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
 
     def _jacobian_batch(self, mount_yaw: np.ndarray, q: np.ndarray) -> np.ndarray:
-        # Written out by components: this runs in every force-planner and safety-filter call.
+        # Plain Python over at most six legs: numpy's per-call cost dominates at this size, and
+        # this runs in every force-planner and safety-filter call.
         p = self.params
-        q2, q23 = q[:, 1], q[:, 1] + q[:, 2]
-        c2, s2, c23, s23 = np.cos(q2), np.sin(q2), np.cos(q23), np.sin(q23)
-        rho = p.coxa_length + p.femur_length * c2 + p.tibia_length * c23
-        phi = mount_yaw + q[:, 0]
-        cphi, sphi = np.cos(phi), np.sin(phi)
-        d_rho_d2 = -p.femur_length * s2 - p.tibia_length * s23
-        d_rho_d3 = -p.tibia_length * s23
-        jac = np.zeros((len(mount_yaw), 3, 3))
-        jac[:, 0, 0] = -rho * sphi
-        jac[:, 1, 0] = rho * cphi
-        jac[:, 0, 1] = d_rho_d2 * cphi
-        jac[:, 1, 1] = d_rho_d2 * sphi
-        jac[:, 2, 1] = p.femur_length * c2 + p.tibia_length * c23
-        jac[:, 0, 2] = d_rho_d3 * cphi
-        jac[:, 1, 2] = d_rho_d3 * sphi
-        jac[:, 2, 2] = p.tibia_length * c23
-        return jac
+        l_c, l_f, l_t = p.coxa_length, p.femur_length, p.tibia_length
+        rows = []
+        for yaw, (q1, q2, q3) in zip(mount_yaw.tolist(), q.tolist()):
+            c2, s2 = math.cos(q2), math.sin(q2)
+            c23, s23 = math.cos(q2 + q3), math.sin(q2 + q3)
+            cphi, sphi = math.cos(yaw + q1), math.sin(yaw + q1)
+            rho = l_c + l_f * c2 + l_t * c23
+            d_rho_d3 = -l_t * s23
+            d_rho_d2 = d_rho_d3 - l_f * s2
+            d_h_d3 = l_t * c23
+            rows.append([-rho * sphi, d_rho_d2 * cphi, d_rho_d3 * cphi,
+                         rho * cphi, d_rho_d2 * sphi, d_rho_d3 * sphi,
+                         0.0, d_h_d3 + l_f * c2, d_h_d3])
+        return np.array(rows).reshape(-1, 3, 3)
 
     def limb_stiffnesses(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
         """Limb stiffness of all six legs (eq. 1), shape (6, 3, 3) [N/m]."""

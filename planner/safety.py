@@ -8,6 +8,7 @@ when mu differs per toe) and ``S_tau = tau_max / tau_c``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,20 +71,22 @@ def safety_factors(hexapod: Hexapod, stance: Stance, forces) -> SafetyFactors:
 def factors_of(legs: np.ndarray, local: np.ndarray, torques: np.ndarray, mu: np.ndarray,
                tau_max: float) -> SafetyFactors:
     """Safety factors from the stance legs' local forces (n, 3) [N] and torques (n, 3) [N m]."""
-    normal = local[:, 0]
-    tangential = np.hypot(local[:, 1], local[:, 2])
-    pushed = normal > 0
-    # A stance toe that is not pushed into the wall holds nothing: it has no friction margin.
-    ratio = np.divide(tangential, normal, out=np.full(len(normal), np.inf), where=pushed)
-    mu_c_per_leg = np.zeros(N_LEGS)
-    mu_c_per_leg[legs] = ratio
-    tau_c_per_leg = np.zeros(N_LEGS)
-    tau_c_per_leg[legs] = np.abs(torques).max(axis=1)
+    # Plain Python over at most six legs: cheaper than numpy's per-call cost at this size, and
+    # this runs after every force-planner and safety-filter solve.
+    mu_c_per_leg, tau_c_per_leg = [0.0] * N_LEGS, [0.0] * N_LEGS
+    s_mu = math.inf
+    for leg, (f_n, f_t1, f_t2), tau, mu_leg in zip(legs.tolist(), local.tolist(), torques.tolist(),
+                                                   mu.tolist()):
+        tangential = math.hypot(f_t1, f_t2)
+        # A stance toe that is not pushed into the wall holds nothing: it has no friction margin.
+        ratio = tangential / f_n if f_n > 0 else math.inf
+        mu_c_per_leg[leg] = ratio
+        tau_c_per_leg[leg] = max(abs(tau[0]), abs(tau[1]), abs(tau[2]))
+        if ratio > 0:
+            s_mu = min(s_mu, mu_leg / ratio)
+    tau_c = max(tau_c_per_leg)
     full_torques = np.zeros((N_LEGS, 3))
     full_torques[legs] = torques
-    mu_c = float(ratio.max())
-    tau_c = float(tau_c_per_leg.max())
-    with np.errstate(divide="ignore"):
-        s_mu = float((mu / ratio).min())  # mu / 0 = inf: a toe needing no friction has no limit
-    s_tau = float(tau_max / tau_c) if tau_c > 0 else float("inf")
-    return SafetyFactors(mu_c, tau_c, s_mu, s_tau, mu_c_per_leg, tau_c_per_leg, full_torques)
+    s_tau = tau_max / tau_c if tau_c > 0 else math.inf
+    return SafetyFactors(max(mu_c_per_leg), tau_c, s_mu, s_tau, np.array(mu_c_per_leg),
+                         np.array(tau_c_per_leg), full_torques)
