@@ -1,0 +1,779 @@
+"""The posture planner (paper section IV-A): M rounds of body pose and toe positions to a goal.
+
+Decision variables, for each round ``j = 1..M`` (round 0 is the given start posture): the body's
+centre of mass ``com[j]`` (3) [m], its roll, pitch, yaw ``rpy[j]`` (3) [rad], and the six toe
+positions ``toes[j, i]`` (3 each) [m], all in the world frame; plus, in the MICP, one binary
+``H[j, i, r]`` per round, toe and region ``r`` of that toe's wall.
+
+Constraints (paper constraints A-D, DESIGN §4):
+
+- **step bounds** (A, B), componentwise and linear:
+  ``|com[j] - com[j-1]| <= com_step``, ``|rpy[j] - rpy[j-1]| <= rpy_step``,
+  ``|toes[j, i] - toes[j-1, i]| <= toe_step``; and ``|rpy[j]| <= max_rotation``.
+- **workspace** (C), a second-order cone around each leg's workspace centre:
+  ``||toes[j, i] - com[b] - R(rpy[b]) v_i|| <= workspace_radius`` where ``v_i`` and the radius
+  come from :class:`~planner.robot.HexapodParams` and ``R`` is linearised (eq. 9) in the MICP and
+  exact in the NLP. The body round ``b`` is explained under *gait* below.
+- **contact regions** (D): each toe lies in exactly one region of its own wall, on the region's
+  plane and inside its polygon, chosen by the binaries through a big-M formulation whose M is
+  computed per region and per row from the variables' bounds (the tightest valid value). Walls
+  with a single region need no binary.
+
+Gait (how postures ``j-1 -> j`` are executed, which the gait module must follow): one leg at a
+time, each toe is lifted from ``toes[j-1, i]`` and placed at ``toes[j, i]`` while the body stays
+at pose ``j-1``; once all six legs have stepped, the body is pushed from pose ``j-1`` to pose ``j``
+along the straight line in (com, rpy), e.g. in six equal pushes. Hence every toe of round ``j``
+must lie in the workspace of the body of round ``j-1`` *and* of round ``j``: with the linearised
+rotation the workspace condition is jointly convex in (toe, com, rpy), so it then holds at every
+intermediate push. With ``interleaved=True`` the toe of round ``j`` must also be in the workspace
+of the body of round ``j+1``, which makes any interleaving of leg steps and partial body pushes
+within a round feasible (the paper's "lift one leg, push the body, lift the next leg" gait), at
+the price of a tighter problem.
+
+Cost (paper IV-A): ``(q[M] - q_g)^T W_g (q[M] - q_g) + sum_{j=1..M} (J_COM + J_ROT + J_S)`` with
+``q`` the 18 toe coordinates and ``q_g`` the nominal stance at the goal (:func:`nominal_stance`);
+we add the final body's distance to the terrain's ``goal_com`` and ``goal_rpy`` to that goal term
+(weights ``goal_body``, ``goal_rot``), or the last body may lag below its toes;
+and the shifting costs ``J_COM = dcom^T W_COM dcom``, ``J_ROT = drpy^T W_ROT drpy``,
+``J_S = sum_i dtoe_i^T W_S dtoe_i`` over every round's step (the paper's sum stops at M-1; we
+also charge the last step, so that the last round does not jump). Weights are in
+:class:`PostureWeights`.
+
+Solvers: ``solver="scip"`` (default) builds the MICP directly in SCIP through pyscipopt;
+``solver="bnb"`` runs this module's own branch-and-bound over region assignments with Clarabel
+solving each node (:mod:`planner.posture_bnb`), the fast path; ``solver="gurobi"`` uses gurobipy
+when asked for and a full licence is present. ``method="nlp"`` re-solves the postures with exact
+rotations by CasADi + IPOPT for a fixed region assignment (:mod:`planner.posture_nlp`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from planner.errors import InvalidInputError, SolverUnavailableError
+from planner.robot import LEFT_LEGS, LEG_NAMES, N_LEGS, HexapodParams, rotation_matrix, skew
+from planner.terrain import ContactRegion, Terrain
+
+ROUND_SIZE = 6 + 3 * N_LEGS
+"""Continuous variables per round: com (3), rpy (3), six toes (18)."""
+_COM, _RPY, _TOES = slice(0, 3), slice(3, 6), slice(6, ROUND_SIZE)
+
+SOLVERS = ("scip", "bnb", "gurobi")
+METHODS = ("micp", "nlp")
+
+
+def _wall_of(leg: int) -> str:
+    return "left" if leg in LEFT_LEGS else "right"
+
+
+def _vector3(value, name: str, positive: bool = True) -> np.ndarray:
+    array = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
+    if not np.all(np.isfinite(array)) or (positive and np.any(array <= 0)):
+        raise InvalidInputError(f"{name} must be three positive finite numbers, got {value}")
+    return array
+
+
+@dataclass(frozen=True)
+class PostureWeights:
+    """Diagonal weights of the posture planner's cost (paper IV-A); each is a 3-vector or a scalar.
+
+    The cost is in m^2 and rad^2 multiplied by these weights; only their ratios matter.
+    """
+
+    goal: np.ndarray = field(default_factory=lambda: np.full(3, 10.0))
+    """W_g, on each final toe's distance to its goal position [1/m^2]: how hard the goal pulls."""
+    com: np.ndarray = field(default_factory=lambda: np.full(3, 1.0))
+    """W_COM, on each round's COM step [1/m^2]."""
+    rot: np.ndarray = field(default_factory=lambda: np.full(3, 10.0))
+    """W_ROT, on each round's rotation step [1/rad^2]: larger keeps the body straighter."""
+    toe: np.ndarray = field(default_factory=lambda: np.full(3, 1.0))
+    """W_S, on each toe's step in each round [1/m^2]."""
+    goal_body: np.ndarray = field(default_factory=lambda: np.full(3, 10.0))
+    """On the final COM's distance to the terrain's goal_com [1/m^2] (not in the paper's q)."""
+    goal_rot: np.ndarray = field(default_factory=lambda: np.full(3, 10.0))
+    """On the final rpy's distance to the terrain's goal_rpy [1/rad^2] (not in the paper's q)."""
+
+    def __post_init__(self) -> None:
+        for name in ("goal", "com", "rot", "toe", "goal_body", "goal_rot"):
+            value = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (3,)).copy()
+            if not np.all(np.isfinite(value)) or np.any(value < 0):
+                raise InvalidInputError(f"PostureWeights.{name} must be non-negative, got {value}")
+            object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True)
+class StepBounds:
+    """Componentwise bounds on what changes between consecutive rounds (constraints A and B)."""
+
+    com: np.ndarray = field(default_factory=lambda: np.array([0.04, 0.08, 0.10]))
+    """Largest COM step along x, y, z per round [m]."""
+    rpy: np.ndarray = field(default_factory=lambda: np.deg2rad([4.0, 4.0, 4.0]))
+    """Largest change of roll, pitch, yaw per round [rad]."""
+    toe: np.ndarray = field(default_factory=lambda: np.array([0.06, 0.16, 0.20]))
+    """Largest toe step along x, y, z per round [m]; x matters on steps and angled walls."""
+    max_rotation: float = np.deg2rad(20.0)
+    """Largest |roll|, |pitch|, |yaw| of any posture [rad]; eq. 9 is within 3 % below 10 deg."""
+
+    def __post_init__(self) -> None:
+        for name in ("com", "rpy", "toe"):
+            object.__setattr__(self, name, _vector3(getattr(self, name), f"StepBounds.{name}"))
+        if not np.isfinite(self.max_rotation) or not 0 < self.max_rotation <= np.pi / 2:
+            raise InvalidInputError(
+                f"StepBounds.max_rotation must be in (0, pi/2] rad, got {self.max_rotation}")
+
+
+@dataclass(frozen=True, eq=False)
+class PosturePlan:
+    """The posture planner's result, a value (DESIGN §7).
+
+    Attributes:
+        found: whether ``com``, ``rpy``, ``toes`` and ``regions`` hold a feasible plan.
+        status: ``"optimal"``, ``"feasible"`` (a plan, optimality not proven within the limits),
+            ``"infeasible"``, ``"unreachable_goal"``, ``"no_contact"``, ``"time_limit"``,
+            ``"solver_error"``.
+        reason: why nothing was found, or what limited the result; ``""`` when optimal.
+        method: ``"micp"`` or ``"nlp"``.
+        solver: ``"scip"``, ``"bnb"``, ``"gurobi"`` or ``"ipopt"``.
+        cost: objective value of the plan (``nan`` when not found).
+        gap: relative optimality gap proven by the solver (0 for the NLP's local optimum,
+            ``inf`` when unknown).
+        solve_time: wall time of the whole call, set-up included [s].
+        n_continuous, n_binary, n_constraints: problem sizes (the paper's Table II counts).
+        com: COM per round including the start, shape (M+1, 3) [m].
+        rpy: roll, pitch, yaw per round including the start, shape (M+1, 3) [rad].
+        toes: toe positions per round including the start, shape (M+1, 6, 3) [m].
+        regions: the region name of each toe in each round, M+1 tuples of 6 names.
+        goal_toes: the goal stance q_g, shape (6, 3) [m].
+    """
+
+    found: bool
+    status: str
+    reason: str
+    method: str
+    solver: str
+    cost: float
+    gap: float
+    solve_time: float
+    n_continuous: int
+    n_binary: int
+    n_constraints: int
+    com: np.ndarray
+    rpy: np.ndarray
+    toes: np.ndarray
+    regions: tuple[tuple[str, ...], ...]
+    goal_toes: np.ndarray
+    time_to_first: float = float("nan")
+    """Time at which the solver held its first plan within 1 % of the returned cost [s]."""
+
+    @property
+    def rounds(self) -> int:
+        """M, the number of planned rounds."""
+        return len(self.com) - 1
+
+
+# --- the start and goal stances -----------------------------------------------------------------
+
+
+def _closest_point_in_region(region: ContactRegion, point: np.ndarray) -> np.ndarray:
+    """The point of the (convex, planar) region closest to ``point`` (3,) [m]."""
+    n, d = region.plane()
+    projected = point - (n @ point - d) * n
+    a, b = region.halfspaces()
+    if np.all(a @ projected - b <= 1e-12):
+        return projected
+    best, best_distance = None, np.inf
+    vertices = region.vertices
+    for start, end in zip(vertices, np.roll(vertices, -1, axis=0)):
+        edge = end - start
+        t = np.clip((projected - start) @ edge / (edge @ edge), 0.0, 1.0)
+        candidate = start + t * edge
+        distance = np.linalg.norm(candidate - projected)
+        if distance < best_distance:
+            best, best_distance = candidate, distance
+    return best
+
+
+def nominal_stance(terrain: Terrain, com, rpy=(0.0, 0.0, 0.0), params: HexapodParams | None = None
+                   ) -> tuple[np.ndarray, tuple[str, ...], np.ndarray]:
+    """Toes at the workspace centres, moved to the nearest point of a region of each leg's wall.
+
+    Args:
+        terrain: the walls.
+        com: body centre of mass, (3,) [m].
+        rpy: body roll, pitch, yaw, (3,) [rad] (exact rotation).
+        params: the robot; default :class:`HexapodParams`.
+
+    Returns:
+        ``(toes, region_names, distances)``: toe positions (6, 3) [m], the region of each, and each
+        toe's distance from its workspace centre (6,) [m]; a leg whose distance exceeds
+        ``params.workspace_radius`` cannot reach its wall from this body pose.
+    """
+    params = params if params is not None else HexapodParams()
+    com = np.asarray(com, dtype=float)
+    centers = com + params.workspace_centers() @ rotation_matrix(rpy).T
+    toes, names, distances = np.zeros((N_LEGS, 3)), [], np.zeros(N_LEGS)
+    for leg in range(N_LEGS):
+        best = None
+        for region in terrain.regions_on(_wall_of(leg)):
+            point = _closest_point_in_region(region, centers[leg])
+            distance = np.linalg.norm(point - centers[leg])
+            if best is None or distance < best[0] - 1e-12:
+                best = (distance, point, region.name)
+        distances[leg], toes[leg], name = best
+        names.append(name)
+    return toes, tuple(names), distances
+
+
+# --- the formulation, shared by every backend ---------------------------------------------------
+
+
+@dataclass
+class _Soc:
+    """``||F x + g|| <= rho`` for toe ``leg`` of round ``toe_round`` and the body of ``body_round``."""
+
+    leg: int
+    toe_round: int
+    body_round: int
+
+
+class Formulation:
+    """The posture MICP as data: bounds, linear rows, cones, cost and region choices.
+
+    Every backend (SCIP, the branch-and-bound, Gurobi, the cvxpy baseline of the benchmark, the
+    NLP) reads this one object, so they all solve the same problem. ``x`` stacks the rounds
+    ``1..M``, each ``[com (3), rpy (3), toe LF (3), ..., toe RB (3)]``.
+    """
+
+    def __init__(self, terrain: Terrain, rounds: int, params: HexapodParams, steps: StepBounds,
+                 weights: PostureWeights, interleaved: bool = False) -> None:
+        self.terrain, self.rounds, self.params = terrain, rounds, params
+        self.steps, self.weights, self.interleaved = steps, weights, interleaved
+        self.n = ROUND_SIZE * rounds
+        self.centers = params.workspace_centers()
+        self.radius = params.workspace_radius
+        self.start_toes, self.start_regions, self.start_distances = nominal_stance(
+            terrain, terrain.start_com, np.zeros(3), params)
+        self.goal_toes, self.goal_regions, _ = nominal_stance(
+            terrain, terrain.goal_com, terrain.goal_rpy, params)
+        self.q0 = np.concatenate([terrain.start_com, np.zeros(3), self.start_toes.ravel()])
+        self.regions = terrain.regions
+        self._bounds()
+        self._step_rows()
+        self._cones()
+        self._cost()
+        self._choices()
+
+    # indices into x
+    def index(self, round_: int, part: slice) -> np.ndarray:
+        """Indices in x of a part (``_COM``, ``_RPY``, ``_TOES``) of round ``round_`` (1..M)."""
+        return (round_ - 1) * ROUND_SIZE + np.arange(ROUND_SIZE)[part]
+
+    def toe_index(self, round_: int, leg: int) -> np.ndarray:
+        return (round_ - 1) * ROUND_SIZE + 6 + 3 * leg + np.arange(3)
+
+    def _bounds(self) -> None:
+        step = np.concatenate([self.steps.com, self.steps.rpy, np.tile(self.steps.toe, N_LEGS)])
+        lb, ub = np.zeros(self.n), np.zeros(self.n)
+        walls = {}
+        for wall in ("left", "right"):
+            vertices = np.vstack([r.vertices for r in self.terrain.regions_on(wall)])
+            walls[wall] = (vertices.min(axis=0), vertices.max(axis=0))
+        reach = np.linalg.norm(self.centers, axis=1).max() + self.radius
+        for j in range(1, self.rounds + 1):
+            k = (j - 1) * ROUND_SIZE
+            lb[k:k + ROUND_SIZE] = self.q0 - j * step
+            ub[k:k + ROUND_SIZE] = self.q0 + j * step
+            rot = self.steps.max_rotation
+            lb[k + 3:k + 6] = np.maximum(lb[k + 3:k + 6], -rot)
+            ub[k + 3:k + 6] = np.minimum(ub[k + 3:k + 6], rot)
+            for leg in range(N_LEGS):
+                low, high = walls[_wall_of(leg)]
+                idx = slice(k + 6 + 3 * leg, k + 9 + 3 * leg)
+                com_low, com_high = lb[k:k + 3], ub[k:k + 3]
+                lb[idx] = np.maximum.reduce([lb[idx], low, com_low - reach])
+                ub[idx] = np.minimum.reduce([ub[idx], high, com_high + reach])
+        self.lb, self.ub = lb, ub
+
+    def _step_rows(self) -> None:
+        """``|x_j - x_{j-1}| <= step`` for j >= 2 as ``G x <= h`` (j = 1 is in the bounds)."""
+        step = np.concatenate([self.steps.com, self.steps.rpy, np.tile(self.steps.toe, N_LEGS)])
+        rows, cols, vals, h = [], [], [], []
+        r = 0
+        for j in range(2, self.rounds + 1):
+            for k in range(ROUND_SIZE):
+                a, b = (j - 1) * ROUND_SIZE + k, (j - 2) * ROUND_SIZE + k
+                for sign in (1.0, -1.0):
+                    rows += [r, r]
+                    cols += [a, b]
+                    vals += [sign, -sign]
+                    h.append(step[k])
+                    r += 1
+        self.G = sp.csr_matrix((vals, (rows, cols)), shape=(r, self.n))
+        self.h = np.array(h)
+
+    def _cones(self) -> None:
+        """Workspace cones with the linearised rotation: ``||F x + g|| <= radius`` each (3 rows)."""
+        socs = []
+        for j in range(1, self.rounds + 1):
+            for leg in range(N_LEGS):
+                socs.append(_Soc(leg, j, j))
+                socs.append(_Soc(leg, j, j - 1))
+                if self.interleaved and j < self.rounds:
+                    socs.append(_Soc(leg, j, j + 1))
+        self.socs = socs
+        rows, cols, vals = [], [], []
+        g = np.zeros(3 * len(socs))
+        for s_index, soc in enumerate(socs):
+            base = 3 * s_index
+            v = self.centers[soc.leg]
+            # toe - com - v - rpy x v  ==  toe - com - v + skew(v) rpy
+            terms = [(self.toe_index(soc.toe_round, soc.leg), np.eye(3))]
+            if soc.body_round >= 1:
+                terms += [(self.index(soc.body_round, _COM), -np.eye(3)),
+                          (self.index(soc.body_round, _RPY), skew(v))]
+                g[base:base + 3] = -v
+            else:
+                g[base:base + 3] = -self.q0[_COM] - v
+            for idx, block in terms:
+                for a in range(3):
+                    for b in range(3):
+                        if block[a, b] != 0.0:
+                            rows.append(base + a)
+                            cols.append(idx[b])
+                            vals.append(block[a, b])
+        self.F = sp.csr_matrix((vals, (rows, cols)), shape=(3 * len(socs), self.n))
+        self.g = g
+
+    def _cost(self) -> None:
+        """Cost as a weighted sum of squares ``sum_k w_k (S_k x + e_k)^2``."""
+        w = self.weights
+        rows, cols, vals, e, weights = [], [], [], [], []
+        r = 0
+        per_round = np.concatenate([w.com, w.rot, np.tile(w.toe, N_LEGS)])
+        for j in range(1, self.rounds + 1):
+            for k in range(ROUND_SIZE):
+                if per_round[k] == 0:
+                    continue
+                rows.append(r)
+                cols.append((j - 1) * ROUND_SIZE + k)
+                vals.append(1.0)
+                if j >= 2:
+                    rows.append(r)
+                    cols.append((j - 2) * ROUND_SIZE + k)
+                    vals.append(-1.0)
+                    e.append(0.0)
+                else:
+                    e.append(-self.q0[k])
+                weights.append(per_round[k])
+                r += 1
+        goal = np.concatenate([self.terrain.goal_com, self.terrain.goal_rpy, self.goal_toes.ravel()])
+        goal_weights = np.concatenate([w.goal_body, w.goal_rot, np.tile(w.goal, N_LEGS)])
+        for k in range(ROUND_SIZE):
+            if goal_weights[k] == 0:
+                continue
+            rows.append(r)
+            cols.append((self.rounds - 1) * ROUND_SIZE + k)
+            vals.append(1.0)
+            e.append(-goal[k])
+            weights.append(goal_weights[k])
+            r += 1
+        self.S = sp.csr_matrix((vals, (rows, cols)), shape=(r, self.n))
+        self.e, self.w = np.array(e), np.array(weights)
+        sw = self.S.T.multiply(self.w).tocsr()
+        self.P = (sw @ self.S).tocsc()            # cost = x' P x + c' x + const
+        self.c = 2 * sw @ self.e
+        self.const = float(self.w @ self.e**2)
+
+    def _choices(self) -> None:
+        """Candidate regions of each (round, toe), with the tightest big-M of each of their rows."""
+        self.region_rows = []
+        for region in self.regions:
+            a, b = region.halfspaces()
+            n, d = region.plane()
+            self.region_rows.append((np.vstack([a, n, -n]), np.concatenate([b, [d, -d]])))
+        self.candidates: dict[tuple[int, int], list[int]] = {}
+        self.big_m: dict[tuple[int, int, int], np.ndarray] = {}
+        for j in range(1, self.rounds + 1):
+            for leg in range(N_LEGS):
+                idx = self.toe_index(j, leg)
+                low, high = self.lb[idx], self.ub[idx]
+                options = []
+                for r, region in enumerate(self.regions):
+                    if region.wall != _wall_of(leg):
+                        continue
+                    a, b = self.region_rows[r]
+                    row_max = np.where(a > 0, a * high, a * low).sum(axis=1) - b
+                    row_min = np.where(a > 0, a * low, a * high).sum(axis=1) - b
+                    if np.any(row_min > 1e-9):
+                        continue  # the toe's bounds keep it off this region
+                    options.append(r)
+                    self.big_m[(j, leg, r)] = np.maximum(row_max, 0.0)
+                self.candidates[(j, leg)] = options
+
+    @property
+    def n_binary(self) -> int:
+        return sum(len(c) for c in self.candidates.values() if len(c) > 1)
+
+    @property
+    def n_constraints(self) -> int:
+        """Linear rows (steps, region rows, one assignment row per choice) plus cones."""
+        region_rows = sum(int(np.count_nonzero(m > 1e-12)) if len(self.candidates[(j, i)]) > 1
+                          else len(m) for (j, i, _r), m in self.big_m.items())
+        assignment_rows = sum(1 for c in self.candidates.values() if len(c) > 1)
+        return self.G.shape[0] + region_rows + assignment_rows + len(self.socs)
+
+    def cost_of(self, x: np.ndarray) -> float:
+        return float(x @ (self.P @ x) + self.c @ x + self.const)
+
+    def postures(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(com (M+1, 3), rpy (M+1, 3), toes (M+1, 6, 3)) from x, with the start as round 0."""
+        full = np.vstack([self.q0, x.reshape(self.rounds, ROUND_SIZE)])
+        return full[:, _COM].copy(), full[:, _RPY].copy(), full[:, _TOES].reshape(-1, N_LEGS, 3).copy()
+
+    # --- checks before solving ---------------------------------------------------------------
+
+    def precheck(self) -> tuple[str, str] | None:
+        """``(status, reason)`` when the problem cannot have a plan, else None."""
+        far = np.flatnonzero(self.start_distances > self.radius + 1e-9)
+        if far.size:
+            legs = ", ".join(f"{LEG_NAMES[i]} ({self.start_distances[i]:.3f} m)" for i in far)
+            return ("no_contact",
+                    f"at the start posture no contact region is within the workspace "
+                    f"(radius {self.radius:.3f} m) of leg(s) {legs}; move start_com closer to the "
+                    "walls or add regions there")
+        for (j, leg), options in self.candidates.items():
+            if not options:
+                return ("no_contact",
+                        f"round {j}: no region of the {_wall_of(leg)} wall is within leg "
+                        f"{LEG_NAMES[leg]}'s step bounds from its start toe; add regions or rounds")
+        goal = np.concatenate([self.terrain.goal_com, self.terrain.goal_rpy, self.goal_toes.ravel()])
+        step = np.concatenate([self.steps.com, self.steps.rpy, np.tile(self.steps.toe, N_LEGS)])
+        needed = np.abs(goal - self.q0) / step
+        worst = int(np.argmax(needed))
+        rounds_needed = int(np.ceil(needed[worst] - 1e-9))
+        if rounds_needed > self.rounds:
+            names = ["com x", "com y", "com z", "roll", "pitch", "yaw"] + [
+                f"toe {LEG_NAMES[i]} {a}" for i in range(N_LEGS) for a in "xyz"]
+            unit = "rad" if 3 <= worst < 6 else "m"
+            return ("unreachable_goal",
+                    f"the goal is {abs(goal[worst] - self.q0[worst]):.3f} {unit} away in {names[worst]}, "
+                    f"but {self.rounds} rounds of at most {step[worst]:.3f} {unit} reach only "
+                    f"{self.rounds * step[worst]:.3f} {unit}; plan at least {rounds_needed} rounds or "
+                    "raise the step bounds")
+        return None
+
+
+# --- the planner --------------------------------------------------------------------------------
+
+
+class PosturePlanner:
+    """Plans M postures from a terrain's start to its goal (paper IV-A); see the module docstring.
+
+    Args:
+        params: the robot (workspace centres and radius come from it).
+        steps: step bounds between rounds.
+        weights: cost weights.
+        interleaved: also keep each toe in the workspace of the next round's body, so that leg
+            steps and body pushes may interleave within a round (stricter).
+    """
+
+    def __init__(self, params: HexapodParams | None = None, steps: StepBounds | None = None,
+                 weights: PostureWeights | None = None, interleaved: bool = False) -> None:
+        self.params = params if params is not None else HexapodParams()
+        self.steps = steps if steps is not None else StepBounds()
+        self.weights = weights if weights is not None else PostureWeights()
+        self.interleaved = bool(interleaved)
+
+    def formulation(self, terrain: Terrain, rounds: int) -> Formulation:
+        """The problem as data (what every backend solves)."""
+        if not isinstance(terrain, Terrain):
+            raise InvalidInputError(f"terrain must be a planner.Terrain, got {type(terrain).__name__}")
+        if not isinstance(rounds, (int, np.integer)) or isinstance(rounds, bool) or rounds < 1:
+            raise InvalidInputError(f"rounds must be a positive integer, got {rounds!r}")
+        return Formulation(terrain, int(rounds), self.params, self.steps, self.weights, self.interleaved)
+
+    def plan(self, terrain: Terrain, rounds: int, method: str = "micp", solver: str = "scip",
+             rel_gap: float = 1e-4, time_limit: float = 60.0, assignment=None,
+             warm_start: PosturePlan | None = None) -> PosturePlan:
+        """Plan ``rounds`` postures on ``terrain``.
+
+        Args:
+            terrain: walls, start and goal.
+            rounds: M, the number of rounds to plan.
+            method: ``"micp"`` (linearised rotation, regions chosen) or ``"nlp"`` (exact rotation,
+                regions given by ``assignment`` or, when None, by solving the MICP first).
+            solver: MICP solver, ``"scip"``, ``"bnb"`` or ``"gurobi"`` (see the module docstring).
+            rel_gap: relative optimality gap at which the MICP stops (proven).
+            time_limit: wall-time limit of the solver [s]; the result says when it was hit.
+            assignment: for the NLP, the region name of each toe in rounds 1..M, M tuples of 6.
+            warm_start: a previous plan of the same problem used as the MICP's first incumbent.
+        """
+        start = time.perf_counter()
+        if method not in METHODS:
+            raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
+        if solver not in SOLVERS:
+            raise InvalidInputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if not np.isfinite(rel_gap) or not 0 <= rel_gap < 1:
+            raise InvalidInputError(f"rel_gap must be in [0, 1), got {rel_gap}")
+        if not np.isfinite(time_limit) or time_limit <= 0:
+            raise InvalidInputError(f"time_limit must be positive [s], got {time_limit}")
+        form = self.formulation(terrain, rounds)
+        if method == "nlp" and assignment is not None:
+            region_choice_from_names(form, assignment)  # misuse raises before any check or solve
+        blocked = form.precheck()
+        if blocked is not None:
+            return _not_found(form, blocked[0], blocked[1], method, solver, start)
+        if method == "nlp":
+            from planner.posture_nlp import solve_nlp
+
+            if assignment is None:
+                micp = self.plan(terrain, rounds, "micp", solver, rel_gap, time_limit)
+                if not micp.found:
+                    return micp
+                assignment, guess = micp.regions[1:], micp
+            else:
+                guess = warm_start
+            return solve_nlp(form, assignment, guess, time_limit, start)
+        if solver == "scip":
+            return solve_scip(form, rel_gap, time_limit, warm_start, start)
+        if solver == "gurobi":
+            return solve_gurobi(form, rel_gap, time_limit, warm_start, start)
+        return solve_bnb(form, rel_gap, time_limit, start)
+
+
+def _not_found(form: Formulation, status: str, reason: str, method: str, solver: str, start: float
+               ) -> PosturePlan:
+    m = form.rounds
+    return PosturePlan(
+        found=False, status=status, reason=reason, method=method, solver=solver, cost=float("nan"),
+        gap=float("inf"), solve_time=time.perf_counter() - start, n_continuous=form.n,
+        n_binary=form.n_binary, n_constraints=form.n_constraints,
+        com=np.full((m + 1, 3), np.nan), rpy=np.full((m + 1, 3), np.nan),
+        toes=np.full((m + 1, N_LEGS, 3), np.nan), regions=(), goal_toes=form.goal_toes)
+
+
+def make_plan(form: Formulation, x: np.ndarray, choice: dict[tuple[int, int], int], *, status: str,
+              reason: str, method: str, solver: str, gap: float, start: float,
+              time_to_first: float = float("nan")) -> PosturePlan:
+    """A found :class:`PosturePlan` from a solution vector and region choice {(round, leg): r}."""
+    com, rpy, toes = form.postures(x)
+    names = [form.start_regions] + [
+        tuple(form.regions[choice[(j, i)]].name for i in range(N_LEGS)) for j in range(1, form.rounds + 1)]
+    return PosturePlan(
+        found=True, status=status, reason=reason, method=method, solver=solver, cost=form.cost_of(x),
+        gap=gap, solve_time=time.perf_counter() - start, n_continuous=form.n, n_binary=form.n_binary,
+        n_constraints=form.n_constraints, com=com, rpy=rpy, toes=toes, regions=tuple(names),
+        goal_toes=form.goal_toes, time_to_first=time_to_first)
+
+
+def not_found(form: Formulation, status: str, reason: str, method: str, solver: str, start: float
+              ) -> PosturePlan:
+    """A not-found :class:`PosturePlan` carrying ``status`` and ``reason``."""
+    return _not_found(form, status, reason, method, solver, start)
+
+
+def region_choice_from_names(form: Formulation, assignment) -> dict[tuple[int, int], int]:
+    """{(round, leg): region index} from M tuples of six region names; checks each name's wall."""
+    if len(assignment) != form.rounds or any(len(row) != N_LEGS for row in assignment):
+        raise InvalidInputError(f"assignment must be {form.rounds} rounds of 6 region names")
+    index = {r.name: k for k, r in enumerate(form.regions)}
+    choice = {}
+    for j, row in enumerate(assignment, start=1):
+        for leg, name in enumerate(row):
+            if name not in index:
+                raise InvalidInputError(f"assignment round {j}: unknown region {name!r}; the terrain "
+                                        f"has {list(index)}")
+            if form.regions[index[name]].wall != _wall_of(leg):
+                raise InvalidInputError(f"assignment round {j}: leg {LEG_NAMES[leg]} must stay on the "
+                                        f"{_wall_of(leg)} wall, got region {name!r}")
+            choice[(j, leg)] = index[name]
+    return choice
+
+
+def _time_to_within(history: list[tuple[float, float]], cost: float, tol: float = 0.01) -> float:
+    """First time in ``history`` [(t, cost)] at which the cost was within ``tol`` of ``cost``."""
+    for t, value in history:
+        if value <= cost + tol * abs(cost):
+            return t
+    return float("nan")
+
+
+# --- SCIP (pyscipopt), the default ------------------------------------------------------------
+
+
+def solve_scip(form: Formulation, rel_gap: float, time_limit: float, warm_start: PosturePlan | None,
+               start: float) -> PosturePlan:
+    """Solve the MICP with SCIP, the model built directly in pyscipopt (no modelling layer)."""
+    try:
+        from pyscipopt import SCIP_EVENTTYPE, Eventhdlr, Model, quicksum
+    except ImportError as err:  # pragma: no cover - a dependency of the package
+        raise SolverUnavailableError("pyscipopt is not installed: pip install pyscipopt") from err
+
+    model = Model("posture")
+    model.hideOutput()
+    x = [model.addVar(f"x{k}", lb=form.lb[k], ub=form.ub[k]) for k in range(form.n)]
+    _add_rows(model, quicksum, x, form.G, form.h)
+    for s_index in range(len(form.socs)):
+        rows = form.F[3 * s_index:3 * s_index + 3]
+        residual = [quicksum(v * x[c] for c, v in zip(rows.indices[rows.indptr[a]:rows.indptr[a + 1]],
+                                                      rows.data[rows.indptr[a]:rows.indptr[a + 1]]))
+                    + form.g[3 * s_index + a] for a in range(3)]
+        model.addCons(quicksum(r * r for r in residual) <= form.radius**2)
+    binaries = {}
+    for (j, leg), options in form.candidates.items():
+        p = [x[k] for k in form.toe_index(j, leg)]
+        for r in options:
+            a, b = form.region_rows[r]
+            if len(options) == 1:
+                for row, rhs in zip(a, b):
+                    model.addCons(quicksum(row[k] * p[k] for k in range(3)) <= rhs)
+                continue
+            binary = binaries[(j, leg, r)] = model.addVar(f"H{j}_{leg}_{r}", vtype="B")
+            for row, rhs, big_m in zip(a, b, form.big_m[(j, leg, r)]):
+                if big_m > 1e-12:
+                    model.addCons(quicksum(row[k] * p[k] for k in range(3)) <= rhs + big_m * (1 - binary))
+        if len(options) > 1:
+            model.addCons(quicksum(binaries[(j, leg, r)] for r in options) == 1)
+    # one epigraph variable per squared term: SCIP's outer approximation of a sum of 1-D squares
+    # converges in a few cuts, that of one 200-dimensional quadratic does not
+    terms = []
+    for k in range(form.S.shape[0]):
+        lo, hi = form.S.indptr[k], form.S.indptr[k + 1]
+        residual = quicksum(v * x[c] for c, v in zip(form.S.indices[lo:hi], form.S.data[lo:hi])) + form.e[k]
+        term = model.addVar(f"t{k}", lb=0.0)
+        model.addCons(form.w[k] * residual * residual <= term)
+        terms.append(term)
+    model.setObjective(quicksum(terms), "minimize")
+    epigraph = terms
+    model.setParam("limits/gap", rel_gap)
+    model.setParam("limits/time", max(time_limit - (time.perf_counter() - start), 0.01))
+
+    history: list[tuple[float, float]] = []
+
+    class _Incumbents(Eventhdlr):
+        def eventinit(self):
+            self.model.catchEvent(SCIP_EVENTTYPE.BESTSOLFOUND, self)
+
+        def eventexit(self):
+            self.model.dropEvent(SCIP_EVENTTYPE.BESTSOLFOUND, self)
+
+        def eventexec(self, event):
+            history.append((time.perf_counter() - start, self.model.getSolObjVal(self.model.getBestSol())))
+
+    model.includeEventhdlr(_Incumbents(), "incumbents", "records when each incumbent was found")
+    if warm_start is not None and warm_start.found and warm_start.rounds == form.rounds:
+        _scip_warm_start(model, form, x, binaries, epigraph, warm_start)
+    model.optimize()
+    status = model.getStatus()
+    if model.getNSols() == 0:
+        if status == "infeasible":
+            return not_found(form, "infeasible", _infeasible_reason(form), "micp", "scip", start)
+        return not_found(form, "time_limit" if status == "timelimit" else "solver_error",
+                         f"SCIP stopped with status {status!r} before finding a plan; raise time_limit",
+                         "micp", "scip", start)
+    best = model.getBestSol()
+    values = np.array([model.getSolVal(best, v) for v in x])
+    choice = {}
+    for (j, leg), options in form.candidates.items():
+        choice[(j, leg)] = options[0] if len(options) == 1 else max(
+            options, key=lambda r: model.getSolVal(best, binaries[(j, leg, r)]))
+    gap = float(model.getGap())
+    proven = status in ("optimal", "gaplimit") and gap <= rel_gap + 1e-12
+    cost = form.cost_of(values)
+    return make_plan(form, values, choice, status="optimal" if proven else "feasible",
+                     reason="" if proven else f"SCIP stopped ({status}) at relative gap {gap:.2e}",
+                     method="micp", solver="scip", gap=gap, start=start,
+                     time_to_first=_time_to_within(history, cost))
+
+
+def _add_rows(model, quicksum, x, matrix: sp.csr_matrix, rhs: np.ndarray) -> None:
+    for r in range(matrix.shape[0]):
+        lo, hi = matrix.indptr[r], matrix.indptr[r + 1]
+        model.addCons(quicksum(v * x[c] for c, v in zip(matrix.indices[lo:hi], matrix.data[lo:hi])) <= rhs[r])
+
+
+def _scip_warm_start(model, form, x, binaries, epigraph, plan: PosturePlan) -> None:
+    solution = model.createSol()
+    values = np.concatenate([np.concatenate([plan.com[j], plan.rpy[j], plan.toes[j].ravel()])
+                             for j in range(1, form.rounds + 1)])
+    for var, value in zip(x, values):
+        model.setSolVal(solution, var, value)
+    index = {r.name: k for k, r in enumerate(form.regions)}
+    for (j, leg, r), var in binaries.items():
+        model.setSolVal(solution, var, 1.0 if index[plan.regions[j][leg]] == r else 0.0)
+    for k, term in enumerate(epigraph):
+        lo, hi = form.S.indptr[k], form.S.indptr[k + 1]
+        residual = form.S.data[lo:hi] @ values[form.S.indices[lo:hi]] + form.e[k]
+        model.setSolVal(solution, term, form.w[k] * residual**2)
+    model.addSol(solution, free=True)
+
+
+def _infeasible_reason(form: Formulation) -> str:
+    return (f"no sequence of {form.rounds} postures keeps every toe on a contact region within the "
+            "step bounds and the legs' workspaces (constraints A-D); the walls may be out of reach, "
+            "or more rounds or larger step bounds are needed")
+
+
+# --- Gurobi, only when asked for --------------------------------------------------------------
+
+
+def solve_gurobi(form: Formulation, rel_gap: float, time_limit: float, warm_start: PosturePlan | None,
+                 start: float) -> PosturePlan:
+    """Solve the MICP with Gurobi; needs gurobipy and a full licence (the pip licence is too small)."""
+    try:
+        import gurobipy as gp
+    except ImportError as err:
+        raise SolverUnavailableError("solver='gurobi' needs gurobipy and a full Gurobi licence; "
+                                     "use solver='scip' (default) or solver='bnb'") from err
+    try:
+        env = gp.Env(params={"OutputFlag": 0})
+        model = gp.Model("posture", env=env)
+        x = model.addMVar(form.n, lb=form.lb, ub=form.ub)
+        model.addConstr(form.G @ x <= form.h)
+        for s_index in range(len(form.socs)):
+            residual = model.addMVar(3, lb=-gp.GRB.INFINITY)
+            rows = slice(3 * s_index, 3 * s_index + 3)
+            model.addConstr(residual == form.F[rows] @ x + form.g[rows])
+            model.addConstr(residual @ residual <= form.radius**2)
+        binaries = {}
+        for (j, leg), options in form.candidates.items():
+            p = x[form.toe_index(j, leg)]
+            for r in options:
+                a, b = form.region_rows[r]
+                if len(options) == 1:
+                    model.addConstr(a @ p <= b)
+                    continue
+                binaries[(j, leg, r)] = model.addVar(vtype=gp.GRB.BINARY)
+                model.addConstr(a @ p <= b + form.big_m[(j, leg, r)] * (1 - binaries[(j, leg, r)]))
+            if len(options) > 1:
+                model.addConstr(gp.quicksum(binaries[(j, leg, r)] for r in options) == 1)
+        model.setObjective(x @ form.P @ x + form.c @ x + form.const)
+        model.Params.MIPGap = rel_gap
+        model.Params.TimeLimit = max(time_limit - (time.perf_counter() - start), 0.01)
+        model.optimize()
+    except gp.GurobiError as err:
+        raise SolverUnavailableError(f"Gurobi could not solve the posture MICP ({err}); a size-limited "
+                                     "licence cannot hold it. Use solver='scip' or 'bnb'") from err
+    if model.SolCount == 0:
+        if model.Status == gp.GRB.INFEASIBLE:
+            return not_found(form, "infeasible", _infeasible_reason(form), "micp", "gurobi", start)
+        return not_found(form, "time_limit", f"Gurobi status {model.Status} without a plan", "micp",
+                         "gurobi", start)
+    values = np.asarray(x.X)
+    choice = {}
+    for (j, leg), options in form.candidates.items():
+        choice[(j, leg)] = options[0] if len(options) == 1 else max(
+            options, key=lambda r: binaries[(j, leg, r)].X)
+    gap = float(model.MIPGap)
+    proven = model.Status == gp.GRB.OPTIMAL
+    return make_plan(form, values, choice, status="optimal" if proven else "feasible",
+                     reason="" if proven else f"Gurobi stopped at gap {gap:.2e}", method="micp",
+                     solver="gurobi", gap=gap, start=start)
+
+
+def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float) -> PosturePlan:
+    raise NotImplementedError

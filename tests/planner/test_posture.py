@@ -1,0 +1,165 @@
+"""Facts about the posture planner: plans satisfy constraints A-D, solvers agree, failures explain."""
+
+import numpy as np
+import pytest
+
+from planner import scenarios
+from planner.errors import InvalidInputError, SolverUnavailableError
+from planner.posture import PosturePlanner, StepBounds, nominal_stance
+from planner.robot import HexapodParams, linearized_rotation, rotation_matrix
+from planner.terrain import Terrain
+
+TOL = 1e-5  # [m], [rad]: solver feasibility tolerances are 1e-6 and below
+
+
+def _moved(terrain: Terrain, start_z: float, climb: float) -> Terrain:
+    """The same walls with the start at height ``start_z`` and the goal ``climb`` above it [m]."""
+    start = terrain.start_com.copy()
+    start[2] = start_z
+    goal = terrain.goal_com.copy()
+    goal[2] = start_z + climb
+    return Terrain(terrain.name, terrain.regions, terrain.boxes, start, goal, terrain.goal_rpy)
+
+
+def _check_plan(terrain: Terrain, plan, planner: PosturePlanner, rotation=linearized_rotation):
+    """Every constraint of the posture problem, checked from the plan alone."""
+    assert plan.found, plan.reason
+    params, steps = planner.params, planner.steps
+    centers, radius = params.workspace_centers(), params.workspace_radius
+    m = plan.rounds
+    assert np.allclose(plan.com[0], terrain.start_com) and np.allclose(plan.rpy[0], 0.0)
+    for j in range(m + 1):
+        for leg in range(6):
+            region = terrain.region(plan.regions[j][leg])
+            assert region.wall == ("left" if leg < 3 else "right")
+            assert region.contains(plan.toes[j, leg], tol=TOL), (j, leg, region.name)
+        assert np.all(np.abs(plan.rpy[j]) <= steps.max_rotation + TOL)
+    for j in range(1, m + 1):
+        assert np.all(np.abs(plan.com[j] - plan.com[j - 1]) <= steps.com + TOL)
+        assert np.all(np.abs(plan.rpy[j] - plan.rpy[j - 1]) <= steps.rpy + TOL)
+        assert np.all(np.abs(plan.toes[j] - plan.toes[j - 1]) <= steps.toe + TOL)
+        # the gait: each toe of round j is placed while the body is at pose j-1, then the body moves
+        for body in (j - 1, j):
+            hips = plan.com[body] + centers @ rotation(plan.rpy[body]).T
+            assert np.all(np.linalg.norm(plan.toes[j] - hips, axis=1) <= radius + TOL), (j, body)
+
+
+def test_linearised_rotation_is_within_3_percent_below_10_degrees(rng):
+    for _ in range(2000):
+        direction = rng.normal(size=3)
+        angles = direction / np.linalg.norm(direction) * np.deg2rad(rng.uniform(0.0, 10.0))
+        exact = rotation_matrix(angles)
+        error = np.linalg.norm(linearized_rotation(angles) - exact) / np.linalg.norm(exact)
+        assert error <= 0.03
+
+
+def test_the_start_stance_is_on_the_walls_and_within_every_workspace():
+    params = HexapodParams()
+    for name, make in scenarios.BUILT_IN.items():
+        terrain = make()
+        toes, names, distances = nominal_stance(terrain, terrain.start_com, params=params)
+        assert np.all(distances <= params.workspace_radius), name
+        for toe, region in zip(toes, names):
+            assert terrain.region(region).contains(toe)
+
+
+SHORT_CASES = {
+    # scenario: (start height [m], climb [m], rounds); short horizons, through each scenario's regions
+    "parallel": (0.5, 0.2, 2),
+    "angled": (0.5, 0.2, 2),
+    "steps": (0.75, 0.25, 3),
+    "obstacle": (0.5, 0.2, 2),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SHORT_CASES))
+def test_each_scenario_plans_a_short_horizon_that_satisfies_every_constraint(name):
+    start_z, climb, rounds = SHORT_CASES[name]
+    terrain = _moved(scenarios.by_name(name), start_z, climb)
+    planner = PosturePlanner()
+    plan = planner.plan(terrain, rounds, time_limit=60)
+    assert plan.status == "optimal" and plan.gap <= 1e-4
+    _check_plan(terrain, plan, planner)
+    assert plan.com.shape == (rounds + 1, 3) and plan.toes.shape == (rounds + 1, 6, 3)
+    assert plan.n_continuous == 24 * rounds
+    assert plan.com[-1, 2] > plan.com[0, 2] + 0.1  # it climbs
+
+
+def test_steps_plan_puts_toes_on_the_step_faces():
+    terrain = _moved(scenarios.steps(), 0.75, 0.25)
+    plan = PosturePlanner().plan(terrain, 3)
+    used = {name for row in plan.regions for name in row}
+    assert {"left step", "right step"} <= used
+    assert plan.n_binary > 0
+
+
+def test_micp_and_nlp_agree_when_rotations_are_small():
+    terrain = _moved(scenarios.angled(10.0), 0.5, 0.2)
+    planner = PosturePlanner()
+    micp = planner.plan(terrain, 2)
+    nlp = planner.plan(terrain, 2, method="nlp", assignment=micp.regions[1:], warm_start=micp)
+    assert nlp.found and nlp.method == "nlp"
+    assert np.max(np.abs(micp.rpy)) < np.deg2rad(2.0)
+    _check_plan(terrain, nlp, planner, rotation=rotation_matrix)
+    assert nlp.cost == pytest.approx(micp.cost, rel=1e-3)
+    assert np.allclose(nlp.com, micp.com, atol=2e-3)
+    assert np.allclose(nlp.toes, micp.toes, atol=5e-3)
+
+
+def test_nlp_without_assignment_uses_the_micp_regions():
+    terrain = _moved(scenarios.parallel(), 0.5, 0.2)
+    plan = PosturePlanner().plan(terrain, 2, method="nlp")
+    assert plan.found and plan.solver == "ipopt"
+    _check_plan(terrain, plan, PosturePlanner(), rotation=rotation_matrix)
+
+
+def test_an_unreachable_goal_is_reported_with_the_rounds_needed():
+    terrain = scenarios.parallel(climb=1.0)   # 1 m at 0.1 m per round needs 10 rounds
+    plan = PosturePlanner().plan(terrain, 4)
+    assert not plan.found and plan.status == "unreachable_goal"
+    assert "at least 10 rounds" in plan.reason
+    assert np.all(np.isnan(plan.com))
+
+
+def test_walls_out_of_reach_are_reported_as_no_contact():
+    plan = PosturePlanner().plan(scenarios.parallel(gap=2.0), 3)
+    assert not plan.found and plan.status == "no_contact"
+    assert "LF" in plan.reason and "workspace" in plan.reason
+
+
+def test_a_warm_start_keeps_the_optimum():
+    terrain = _moved(scenarios.obstacle(), 0.5, 0.2)
+    planner = PosturePlanner()
+    cold = planner.plan(terrain, 2)
+    warm = planner.plan(terrain, 2, warm_start=cold)
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-4)
+
+
+def test_bad_input_raises_with_what_to_change():
+    planner = PosturePlanner()
+    terrain = scenarios.parallel()
+    with pytest.raises(InvalidInputError, match="rounds"):
+        planner.plan(terrain, 0)
+    with pytest.raises(InvalidInputError, match="method"):
+        planner.plan(terrain, 3, method="milp")
+    with pytest.raises(InvalidInputError, match="solver"):
+        planner.plan(terrain, 3, solver="cplex")
+    with pytest.raises(InvalidInputError, match="Terrain"):
+        planner.plan({"regions": []}, 3)
+    with pytest.raises(InvalidInputError, match="rel_gap"):
+        planner.plan(terrain, 3, rel_gap=-1.0)
+    with pytest.raises(InvalidInputError, match="StepBounds.com"):
+        StepBounds(com=[0.1, -0.1, 0.1])
+    with pytest.raises(InvalidInputError, match="right wall"):
+        planner.plan(_moved(terrain, 0.5, 0.2), 1, method="nlp",
+                     assignment=[("left", "left", "left", "left", "right", "right")])
+
+
+def test_gurobi_is_never_picked_silently():
+    try:
+        import gurobipy  # noqa: F401
+    except ImportError:
+        with pytest.raises(SolverUnavailableError, match="scip"):
+            PosturePlanner().plan(_moved(scenarios.parallel(), 0.5, 0.2), 2, solver="gurobi")
+        return
+    pytest.skip("gurobipy is installed; the licence decides")
