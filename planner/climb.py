@@ -220,24 +220,66 @@ def plan_climb(terrain: Terrain, rounds: int, *, hexapod: Hexapod | None = None,
     force_planner = force_planner if force_planner is not None else ForcePlanner(hexapod)
     posture = posture_planner.plan(terrain, rounds, method=method, solver=solver, rel_gap=rel_gap,
                                    time_limit=time_limit)
-    interleaved = posture_planner.interleaved
     stats = {"posture_method": method, "posture_solver": posture.solver,
              "posture_continuous": posture.n_continuous, "posture_binary": posture.n_binary,
              "posture_variables": posture.n_continuous + posture.n_binary,
              "posture_constraints": posture.n_constraints, "posture_time": posture.solve_time,
-             "posture_gap": posture.gap, "posture_status": posture.status, "posture_cost": posture.cost,
-             "normal_weight": force_planner.normal_weight, "min_s_tau": force_planner.min_s_tau,
-             "payload": payload}
-    common = dict(terrain=terrain, params=hexapod.params, interleaved=interleaved,
-                  s_mu_target=force_planner.s_mu)
+             "posture_gap": posture.gap, "posture_status": posture.status, "posture_cost": posture.cost}
     if not posture.found:
-        stats.update(force_variables=0, force_constraints=0, force_time=0.0,
-                     total_time=time.perf_counter() - start)
-        return ClimbPlan("kinematic_failure", f"posture planner: {posture.reason}", **common,
-                         com=np.zeros((0, 3)), rpy=np.zeros((0, 3)), toes=np.zeros((0, N_LEGS, 3)),
-                         regions=(), instant_kind=(), instant_regions=(), **_empty(0), stats=stats)
+        stats.update(total_time=time.perf_counter() - start)
+        return _plan_forces(terrain, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, N_LEGS, 3)), (),
+                            hexapod, force_planner, posture_planner.interleaved, leg_order, payload,
+                            progress, stats, failure=f"posture planner: {posture.reason}")
+    plan = _plan_forces(terrain, posture.com, posture.rpy, posture.toes, posture.regions, hexapod,
+                        force_planner, posture_planner.interleaved, leg_order, payload, progress, stats)
+    plan.stats["total_time"] = time.perf_counter() - start
+    return plan
 
-    instants = gait_instants(posture.com, posture.rpy, posture.toes, posture.regions, interleaved, leg_order)
+
+def replan_forces(plan: ClimbPlan, terrain: Terrain | None = None, force_planner: ForcePlanner | None = None,
+                  payload: float | None = None, progress: bool = False) -> ClimbPlan:
+    """The force stage again on ``plan``'s postures, e.g. with another friction coefficient.
+
+    The postures (and so the gait's instants and IK) stay; ``terrain`` (same regions, other mu),
+    ``force_planner`` and ``payload`` default to the plan's own.
+    """
+    terrain = terrain if terrain is not None else plan.terrain
+    hexapod = Hexapod(plan.params)
+    if force_planner is None:
+        force_planner = ForcePlanner(hexapod, s_mu=plan.s_mu_target,
+                                     normal_weight=plan.stats["normal_weight"],
+                                     min_s_tau=plan.stats["min_s_tau"])
+    payload = plan.stats.get("payload", 0.0) if payload is None else payload
+    keep = ("posture_method", "posture_solver", "posture_continuous", "posture_binary", "posture_variables",
+            "posture_constraints", "posture_time", "posture_gap", "posture_status", "posture_cost")
+    stats = {k: plan.stats[k] for k in keep if k in plan.stats}
+    start = time.perf_counter()
+    if plan.rounds == 0:
+        return _plan_forces(terrain, plan.com, plan.rpy, plan.toes, (), hexapod, force_planner,
+                            plan.interleaved, DEFAULT_LEG_ORDER, payload, progress, stats,
+                            failure=plan.reason)
+    first_round_lifts = (plan.instant_round == 1) & (np.array(plan.instant_kind) == "lift")
+    order = tuple(int(leg) for leg in plan.instant_leg[first_round_lifts])
+    result = _plan_forces(terrain, plan.com, plan.rpy, plan.toes, plan.regions, hexapod, force_planner,
+                          plan.interleaved, order, payload, progress, stats)
+    result.stats["total_time"] = stats.get("posture_time", 0.0) + time.perf_counter() - start
+    return result
+
+
+def _plan_forces(terrain: Terrain, com: np.ndarray, rpy: np.ndarray, toes: np.ndarray, regions,
+                 hexapod: Hexapod, force_planner: ForcePlanner, interleaved: bool, leg_order, payload: float,
+                 progress: bool, stats: dict, failure: str = "") -> ClimbPlan:
+    """The force planner at every gait instant of the given postures (constraints E-K)."""
+    stats = dict(stats, normal_weight=force_planner.normal_weight, min_s_tau=force_planner.min_s_tau,
+                 payload=payload)
+    common = dict(terrain=terrain, params=hexapod.params, interleaved=interleaved,
+                  s_mu_target=force_planner.s_mu, com=com, rpy=rpy, toes=toes,
+                  regions=tuple(tuple(r) for r in regions))
+    if failure:
+        stats.update(force_variables=0, force_constraints=0, force_time=0.0, n_instants=0)
+        return ClimbPlan("kinematic_failure", failure, **common, instant_kind=(), instant_regions=(),
+                         **_empty(0), stats=stats)
+    instants = gait_instants(com, rpy, toes, regions, interleaved, leg_order)
     arrays = _empty(len(instants))
     failures: list[tuple[str, str]] = []
     force_time, force_variables, force_constraints = 0.0, 0, 0
@@ -269,13 +311,11 @@ def plan_climb(terrain: Terrain, rounds: int, *, hexapod: Hexapod | None = None,
         arrays["mu_c_per_leg"][k, legs] = np.hypot(local[:, 1], local[:, 2]) / local[:, 0]
         arrays["tau_c_per_leg"][k] = np.abs(result.torques).max(axis=1)
     stats.update(force_variables=force_variables, force_constraints=force_constraints,
-                 force_time=force_time, n_instants=len(instants), total_time=time.perf_counter() - start)
+                 force_time=force_time, n_instants=len(instants))
     status, reason = "success", ""
     if failures:
         kinds = {kind for kind, _ in failures}
         status = "kinematic_failure" if "kinematic_failure" in kinds else "force_failure"
         reason = f"{len(failures)} of {len(instants)} instants failed; first: {failures[0][1]}"
-    return ClimbPlan(status, reason, **common, com=posture.com, rpy=posture.rpy, toes=posture.toes,
-                     regions=tuple(tuple(r) for r in posture.regions),
-                     instant_kind=tuple(i.kind for i in instants),
+    return ClimbPlan(status, reason, **common, instant_kind=tuple(i.kind for i in instants),
                      instant_regions=tuple(i.regions for i in instants), **arrays, stats=stats)

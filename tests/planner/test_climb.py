@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from planner import InvalidInputError, scenarios
-from planner.climb import ClimbPlan, plan_climb
+from planner.climb import ClimbPlan, plan_climb, replan_forces
 from planner.gait import gait_instants
 from planner.robot import Hexapod, rotation_matrix
 
@@ -79,3 +79,15 @@ def test_unreachable_goal_is_a_kinematic_failure():
 def test_bad_terrain_raises():
     with pytest.raises(InvalidInputError):
         plan_climb("parallel", 1)
+
+
+def test_replanning_forces_on_the_same_postures_gives_the_same_plan(short_plan):
+    again = replan_forces(short_plan)
+    np.testing.assert_allclose(again.forces, short_plan.forces, atol=1e-9)
+    assert again.status == short_plan.status
+
+
+def test_higher_friction_keeps_a_feasible_plan_feasible(short_plan):
+    for mu in (1.2, 2.0):
+        assert replan_forces(short_plan, short_plan.terrain.with_mu(mu)).found
+    assert replan_forces(short_plan, short_plan.terrain.with_mu(0.15)).status == "force_failure"
