@@ -68,6 +68,19 @@ def plan(args: argparse.Namespace) -> int:
     return 0 if result.found else 1
 
 
+def feasibility(args: argparse.Namespace) -> int:
+    from planner.feasibility import LABELS, feasibility_grid, parse_range
+
+    grid = feasibility_grid(parse_range(args.alpha), parse_range(args.mu), payload=args.payload,
+                            rounds=args.rounds, climb=args.climb, processes=args.processes)
+    counts = {label: int((grid.labels == k).sum()) for k, label in enumerate(LABELS)}
+    print(f"{grid.labels.size} grid points: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+    grid.save(args.save)
+    grid.plot(args.plot)
+    print(f"grid saved to {args.save}, figure to {args.plot}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m planner", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -99,6 +112,17 @@ def main(argv: list[str] | None = None) -> int:
     p_plan.add_argument("--plot", help="write the Fig. 1 view and the torque / mu_c curves to this PNG")
     p_plan.add_argument("--save", help="write the plan to this JSON file")
     p_plan.set_defaults(run=plan)
+
+    p_feas = sub.add_parser("feasibility", help="label the (alpha, mu) grid of angled walls (paper Fig. 8)")
+    p_feas.add_argument("--alpha", default="0:40:2", help="wall angles [deg], start:stop:step or a,b,c")
+    p_feas.add_argument("--mu", default="0.2:1.5:0.05", help="friction coefficients, start:stop:step or list")
+    p_feas.add_argument("--payload", type=float, default=0.0, help="extra mass carried [kg]")
+    p_feas.add_argument("--rounds", type=int, default=2, help="rounds planned at each point")
+    p_feas.add_argument("--climb", type=float, default=0.2, help="height climbed at each point [m]")
+    p_feas.add_argument("--processes", type=int, default=None, help="worker processes (default: all cores)")
+    p_feas.add_argument("--save", default="feasibility.json", help="where to write the grid (JSON)")
+    p_feas.add_argument("--plot", default="feasibility.png", help="where to draw the regions (PNG)")
+    p_feas.set_defaults(run=feasibility)
     args = parser.parse_args(argv)
     return args.run(args)
 
