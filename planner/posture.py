@@ -775,5 +775,253 @@ def solve_gurobi(form: Formulation, rel_gap: float, time_limit: float, warm_star
                      solver="gurobi", gap=gap, start=start)
 
 
+# --- our own branch-and-bound over region assignments, Clarabel at each node -------------------
+
+
+def _region_hull(regions: list[ContactRegion]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The convex hull of the union of some regions of one wall as ``(C, d, E, f)``: C p <= d, E p = f.
+
+    This is the tightest convex relaxation of "the toe lies in one of these regions" for one toe
+    in one round (the projection of the disjunctive hull formulation).
+    """
+    from scipy.spatial import ConvexHull
+
+    if len(regions) == 1:
+        a, b = regions[0].halfspaces()
+        n, d = regions[0].plane()
+        return a, b, n[None], np.array([d])
+    n, d = regions[0].plane()
+    coplanar = all(np.allclose(r.normal, n) and abs(r.plane()[1] - d) < 1e-9 for r in regions)
+    vertices = np.vstack([r.vertices for r in regions])
+    if coplanar:
+        u = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
+        u /= np.linalg.norm(u)
+        w = np.cross(n, u)
+        hull = ConvexHull(vertices @ np.stack([u, w], axis=1))
+        eq = hull.equations
+        return eq[:, :1] * u + eq[:, 1:2] * w, -eq[:, 2], n[None], np.array([d])
+    hull = ConvexHull(vertices)
+    return hull.equations[:, :3], -hull.equations[:, 3], np.zeros((0, 3)), np.zeros(0)
+
+
+class _NodeSolver:
+    """Solves the convex relaxation of a node (each toe in the hull of its allowed regions)."""
+
+    def __init__(self, form: Formulation) -> None:
+        self.form = form
+        n = form.n
+        self.P = sp.triu(2.0 * form.P).tocsc()
+        # Only round 1's bounds and the rotation limits: the other bounds are implied by the step
+        # rows (start +- j step), the hull rows (the wall's extent) and the cones (the reach), and
+        # every row less makes each interior-point solve cheaper.
+        keep = np.concatenate([np.arange(ROUND_SIZE)]
+                              + [form.index(j, _RPY) for j in range(2, form.rounds + 1)])
+        eye = sp.identity(n, format="csr")[keep]
+        self.fixed_rows = sp.vstack([eye, -eye, form.G]).tocsr()
+        self.fixed_rhs = np.concatenate([form.ub[keep], -form.lb[keep], form.h])
+        k = len(form.socs)
+        # SOC blocks (radius; F x + g): s = b - A x with A = [0; -F], b = [radius; g]
+        blocks, rhs = [], []
+        for s_index in range(k):
+            blocks += [sp.csr_matrix((1, n)), -form.F[3 * s_index:3 * s_index + 3]]
+            rhs += [[form.radius], form.g[3 * s_index:3 * s_index + 3]]
+        self.soc_rows = sp.vstack(blocks).tocsr()
+        self.soc_rhs = np.concatenate(rhs)
+        self.n_soc = k
+        self.hulls: dict[frozenset, tuple] = {}
+        self.triplets: dict[tuple, tuple] = {}
+        fixed = self.fixed_rows.tocoo()
+        self.fixed_coo = (fixed.row, fixed.col, fixed.data)
+        soc = self.soc_rows.tocoo()
+        self.soc_coo = (soc.row, soc.col, soc.data)
+        self.settings = clarabel_settings()
+        self.solves = 0
+
+    def hull(self, key: tuple[int, int], allowed: frozenset) -> tuple:
+        """COO triplets (rows, cols, values, rhs) of the hull rows of one (round, toe): equalities
+        first, then inequalities, each with local row numbers."""
+        if allowed not in self.hulls:
+            self.hulls[allowed] = _region_hull([self.form.regions[r] for r in sorted(allowed)])
+        cache_key = (key, allowed)
+        if cache_key not in self.triplets:
+            c, d, e, f = self.hulls[allowed]
+            idx = self.form.toe_index(*key)
+            self.triplets[cache_key] = tuple(
+                (np.repeat(np.arange(len(m)), 3), np.tile(idx, len(m)), m.ravel(), rhs)
+                for m, rhs in ((e, f), (c, d)))
+        return self.triplets[cache_key]
+
+    def solve(self, allowed: dict[tuple[int, int], frozenset]) -> tuple[float, np.ndarray] | None:
+        """(bound, x) of the node's relaxation, or None when it is infeasible."""
+        import clarabel
+
+        form = self.form
+        parts = [self.hull(key, regions) for key, regions in allowed.items()]
+        rows, cols, vals, rhs = [], [], [], []
+        offset = 0
+        for kind in (0, 1):   # equalities, then inequalities
+            if kind == 1:
+                rows.append(self.fixed_coo[0] + offset)
+                cols.append(self.fixed_coo[1])
+                vals.append(self.fixed_coo[2])
+                rhs.append(self.fixed_rhs)
+                offset += len(self.fixed_rhs)
+            for part in parts:
+                r, c, v, b = part[kind]
+                rows.append(r + offset)
+                cols.append(c)
+                vals.append(v)
+                rhs.append(b)
+                offset += len(b)
+            if kind == 0:
+                n_eq = offset
+        n_ineq = offset - n_eq
+        rows.append(self.soc_coo[0] + offset)
+        cols.append(self.soc_coo[1])
+        vals.append(self.soc_coo[2])
+        rhs.append(self.soc_rhs)
+        b = np.concatenate(rhs)
+        a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(len(b), form.n))
+        cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
+            clarabel.SecondOrderConeT(4)] * self.n_soc
+        solver = clarabel.DefaultSolver(self.P, form.c, a, b, cones, self.settings)
+        solution = solver.solve()
+        self.solves += 1
+        status = str(solution.status)
+        if status not in ("Solved", "AlmostSolved"):
+            return None
+        x = np.asarray(solution.x)
+        return float(solution.obj_val) + form.const, x
+
+
+def clarabel_settings():
+    import clarabel
+
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_rel = 1e-9
+    settings.tol_gap_abs = 1e-10
+    settings.tol_feas = 1e-9
+    return settings
+
+
+def _distance_to_region(form: Formulation, r: int, point: np.ndarray) -> float:
+    a, b = form.region_rows[r]
+    return float(np.max(np.append(a @ point - b, 0.0)))
+
+
+def _nearest_region(form: Formulation, regions, point: np.ndarray) -> int:
+    return min(sorted(regions), key=lambda r: _distance_to_region(form, r, point))
+
+
+def _propagate(form: Formulation, allowed: dict, boxes: dict, j: int, leg: int) -> bool:
+    """Remove regions other rounds of ``leg`` cannot reach from round ``j``'s single region; False when
+    some (round, leg) is left without a region."""
+    (r,) = allowed[(j, leg)]
+    low, high = boxes[r]
+    for other in range(1, form.rounds + 1):
+        if other == j or len(allowed[(other, leg)]) == 1 and other != j:
+            continue
+        reach = abs(other - j) * form.steps.toe
+        keep = frozenset(q for q in allowed[(other, leg)]
+                         if np.all(boxes[q][0] <= high + reach + 1e-12)
+                         and np.all(boxes[q][1] >= low - reach - 1e-12))
+        if not keep:
+            return False
+        allowed[(other, leg)] = keep
+    return True
+
+
 def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float) -> PosturePlan:
-    raise NotImplementedError
+    """Branch-and-bound over the region of each toe in each round, each node solved by Clarabel.
+
+    A node allows each (round, toe) a subset of its candidate regions; its relaxation puts the toe
+    in the convex hull of that subset (:func:`_region_hull`, exact when the subset is one region),
+    a convex QP with cones. Nodes are taken best bound first; a node's children inherit its bound
+    and are only solved when taken (lazily), so children pruned by a better plan cost nothing.
+    Branching splits the (round, toe) whose relaxed toe is farthest from every allowed region into
+    single regions; fixing a region removes, in the toe's other rounds, the regions it cannot reach
+    within the step bounds. Each relaxation is rounded (each toe to its nearest allowed region) to
+    find plans. Proven: the search stops when the best bound is within ``rel_gap`` of the plan.
+    """
+    import heapq
+
+    solver = _NodeSolver(form)
+    boxes = {r: (reg.vertices.min(axis=0), reg.vertices.max(axis=0)) for r, reg in enumerate(form.regions)}
+    root = {key: frozenset(options) for key, options in form.candidates.items()}
+    for (j, leg), options in list(root.items()):
+        if len(options) == 1 and not _propagate(form, root, boxes, j, leg):
+            return not_found(form, "infeasible", _infeasible_reason(form), "micp", "bnb", start)
+    best: list = [np.inf, None, None]   # cost, x, choice
+    history: list[tuple[float, float]] = []
+
+    def try_rounding(x: np.ndarray, allowed: dict) -> None:
+        fixed = {}
+        for key, regions in allowed.items():
+            point = x[form.toe_index(*key)]
+            fixed[key] = frozenset([_nearest_region(form, regions, point)])
+        result = solver.solve(fixed)
+        if result is not None and result[0] < best[0]:
+            best[:] = [result[0], result[1], {k: next(iter(v)) for k, v in fixed.items()}]
+            history.append((time.perf_counter() - start, result[0]))
+
+    counter = 0
+    queue = [(-np.inf, counter, root, None)]
+    lower_bound = -np.inf
+    status = "optimal"
+    while queue:
+        if time.perf_counter() - start > time_limit:
+            status = "time_limit"
+            break
+        bound, _, allowed, x = heapq.heappop(queue)
+        lower_bound = bound
+        if best[0] < np.inf and bound >= best[0] - rel_gap * abs(best[0]):
+            lower_bound = min(bound, best[0])
+            queue.clear()
+            break
+        if x is None:   # lazily solve the node when it is first taken
+            result = solver.solve(allowed)
+            if result is None:
+                continue
+            node_bound, x = result
+            counter += 1
+            heapq.heappush(queue, (max(node_bound, bound), counter, allowed, x))
+            if counter == 1 or counter % 8 == 0:
+                try_rounding(x, allowed)
+            continue
+        # branch on the (round, toe) farthest from all its allowed regions
+        worst, worst_distance = None, 1e-6
+        for key, regions in allowed.items():
+            if len(regions) == 1:
+                continue
+            point = x[form.toe_index(*key)]
+            distance = min(_distance_to_region(form, r, point) for r in regions)
+            if distance > worst_distance:
+                worst, worst_distance = key, distance
+        if worst is None:   # every relaxed toe lies in an allowed region: the relaxation is a plan
+            if bound < best[0]:
+                chosen = {key: _nearest_region(form, regions, x[form.toe_index(*key)])
+                          for key, regions in allowed.items()}
+                best[:] = [bound, x, chosen]
+                history.append((time.perf_counter() - start, bound))
+            continue
+        for r in sorted(allowed[worst]):
+            child = dict(allowed)
+            child[worst] = frozenset([r])
+            if _propagate(form, child, boxes, *worst):
+                counter += 1
+                heapq.heappush(queue, (bound, counter, child, None))
+    if best[1] is None:
+        if status == "time_limit":
+            return not_found(form, "time_limit", "the branch-and-bound found no plan within time_limit",
+                             "micp", "bnb", start)
+        return not_found(form, "infeasible", _infeasible_reason(form), "micp", "bnb", start)
+    if not queue and status == "optimal":
+        lower_bound = max(lower_bound, best[0]) if lower_bound > -np.inf else best[0]
+    gap = max(best[0] - lower_bound, 0.0) / max(abs(best[0]), 1e-12)
+    proven = status == "optimal" and gap <= rel_gap + 1e-12
+    return make_plan(form, best[1], best[2], status="optimal" if proven else "feasible",
+                     reason="" if proven else f"stopped ({status}) at relative gap {gap:.2e}",
+                     method="micp", solver="bnb", gap=gap, start=start,
+                     time_to_first=_time_to_within(history, best[0]))

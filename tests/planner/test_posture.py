@@ -163,3 +163,31 @@ def test_gurobi_is_never_picked_silently():
             PosturePlanner().plan(_moved(scenarios.parallel(), 0.5, 0.2), 2, solver="gurobi")
         return
     pytest.skip("gurobipy is installed; the licence decides")
+
+
+@pytest.mark.parametrize("name", ["obstacle", "steps"])
+def test_the_branch_and_bound_reaches_the_scip_optimum(name):
+    start_z, climb, rounds = {"obstacle": (0.6, 0.3, 3), "steps": (0.75, 0.25, 3)}[name]
+    terrain = _moved(scenarios.by_name(name), start_z, climb)
+    planner = PosturePlanner()
+    scip = planner.plan(terrain, rounds, solver="scip")
+    bnb = planner.plan(terrain, rounds, solver="bnb")
+    assert bnb.status == "optimal" and bnb.gap <= 1e-4 and bnb.n_binary == scip.n_binary
+    _check_plan(terrain, bnb, planner)
+    # both proven within 1e-4 of their own bound; SCIP's tolerances (1e-6 on the cones) allow it a
+    # slightly different cost, so compare at a little more than the gap
+    assert bnb.cost == pytest.approx(scip.cost, rel=2e-4)
+
+
+@pytest.mark.slow
+def test_obstacle_eight_rounds_bnb_matches_scip_and_turns_the_body():
+    terrain = scenarios.obstacle()
+    planner = PosturePlanner()
+    scip = planner.plan(terrain, 8, solver="scip", time_limit=300)
+    bnb = planner.plan(terrain, 8, solver="bnb")
+    assert scip.status == bnb.status == "optimal"
+    _check_plan(terrain, bnb, planner)
+    assert bnb.cost == pytest.approx(scip.cost, rel=1e-4)
+    assert np.max(np.abs(bnb.rpy)) > np.deg2rad(2.0)
+    used = {name for row in bnb.regions for name in row}
+    assert {"left middle", "right middle", "left upper", "right upper"} <= used
