@@ -55,18 +55,18 @@ class StanceMatrices:
         legs = stance.legs
         n = len(legs)
         frames = stance.frames[legs]
-        p = (stance.toes[legs] - stance.com)[:, None, :]  # (n, 1, 3) against frame rows (n, 3, 3)
-        moments = np.empty((n, 3, 3))  # moments[k, c] = p_k x (row c of C_k)
-        moments[..., 0] = p[..., 1] * frames[..., 2] - p[..., 2] * frames[..., 1]
-        moments[..., 1] = p[..., 2] * frames[..., 0] - p[..., 0] * frames[..., 2]
-        moments[..., 2] = p[..., 0] * frames[..., 1] - p[..., 1] * frames[..., 0]
-        equilibrium = np.empty((6, 3 * n))
-        equilibrium[:3] = frames.transpose(2, 0, 1).reshape(3, 3 * n)
-        equilibrium[3:] = moments.transpose(2, 0, 1).reshape(3, 3 * n)
+        p = stance.toes[legs] - stance.com
+        wrench = np.zeros((n, 6, 3))  # G_k = [I; skew(p_k)], written entry by entry (cheapest here)
+        wrench[:, 0, 0] = wrench[:, 1, 1] = wrench[:, 2, 2] = 1.0
+        wrench[:, 3, 1], wrench[:, 3, 2] = -p[:, 2], p[:, 1]
+        wrench[:, 4, 0], wrench[:, 4, 2] = p[:, 2], -p[:, 0]
+        wrench[:, 5, 0], wrench[:, 5, 1] = -p[:, 1], p[:, 0]
+        world_from_local = frames.transpose(0, 2, 1)  # C_k^T
+        equilibrium = (wrench @ world_from_local).transpose(1, 0, 2).reshape(6, 3 * n)
         # The stance is validated already: skip the public method's checks on this hot path.
         jac = stance.rotation_body_to_world @ hexapod._jacobian_batch(
             hexapod._mount_yaw[legs], stance.joint_angles[legs])
-        torque_blocks = jac.transpose(0, 2, 1) @ frames.transpose(0, 2, 1)
+        torque_blocks = jac.transpose(0, 2, 1) @ world_from_local
         return cls(legs, frames, jac, equilibrium, torque_blocks, stance.load(hexapod), stance.mu[legs])
 
     def to_world(self, local: np.ndarray) -> np.ndarray:
