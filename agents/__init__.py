@@ -1,0 +1,28 @@
+"""Agents on TwoWallClimb-v0 and their evaluation: the planner (expert), behaviour cloning, DAgger, PPO, SAC.
+
+Every agent answers ``predict(observation, deterministic=True) -> action``.
+"""
+
+from agents.agent import Agent, ModelAgent, RandomAgent, algorithm_of
+from agents.bc import BCConfig, NormalizedExtractor, train_bc
+from agents.dagger import DAggerConfig, train_dagger
+from agents.demonstrations import Demonstrations, record
+from agents.envs import EnvConfig, make_env, make_vec_env
+from agents.evaluation import (
+    EpisodeMetrics,
+    EvaluationResult,
+    EvaluationSummary,
+    comparison_table,
+    evaluate,
+    plot_comparison,
+    write_report,
+)
+from agents.planner_agent import PlannerAgent
+from agents.rl import RLConfig, SafetyMonitor, TrainResult, train_rl
+
+__all__ = [
+    "Agent", "BCConfig", "DAggerConfig", "Demonstrations", "EnvConfig", "EpisodeMetrics", "EvaluationResult",
+    "EvaluationSummary", "ModelAgent", "NormalizedExtractor", "PlannerAgent", "RLConfig", "RandomAgent",
+    "SafetyMonitor", "TrainResult", "algorithm_of", "comparison_table", "evaluate", "make_env",
+    "make_vec_env", "plot_comparison", "record", "train_bc", "train_dagger", "train_rl", "write_report",
+]

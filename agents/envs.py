@@ -1,0 +1,115 @@
+"""Making the environments the agents train and are evaluated on, with or without the safety filter."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+from planner.climb import ClimbPlan
+
+ENV_ID = "TwoWallClimb-v0"
+MONITOR_KEYWORDS = ("is_success", "termination_reason")
+"""``info`` entries the training monitor keeps at the end of each episode (falls are counted from them)."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Which environment to make.
+
+    Attributes:
+        scenario: a built-in scenario name of ``planner.scenarios`` ("parallel", "steps", ...).
+        mu: friction coefficient, None for the scenario's own.
+        randomize: draw mu, payload, servo stiffness and wall gap per episode (the env's option).
+        safety_filter: wrap the environment in :class:`climb_env.SafetyFilter`.
+        s_mu: the filter's friction safety factor (>= 1).
+        s_tau: the filter's torque safety factor (>= 1).
+        max_episode_steps: time limit, None for the environment's registered one.
+        rounds: climb only the first this many rounds of the scenario's plan (a short horizon
+            whose success is reachable in a few hundred steps); None for the whole plan.
+    """
+
+    scenario: str = "steps"
+    mu: float | None = None
+    randomize: bool = False
+    safety_filter: bool = False
+    s_mu: float = 1.8
+    s_tau: float = 1.0
+    max_episode_steps: int | None = None
+    rounds: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.s_mu < 1 or self.s_tau < 1:
+            raise ValueError(f"EnvConfig: s_mu and s_tau must be >= 1, got {self.s_mu}, {self.s_tau}")
+        if self.max_episode_steps is not None and self.max_episode_steps < 1:
+            raise ValueError(f"EnvConfig.max_episode_steps must be positive, got {self.max_episode_steps}")
+        if self.rounds is not None and self.rounds < 1:
+            raise ValueError(f"EnvConfig.rounds must be positive, got {self.rounds}")
+
+    def replace(self, **changes) -> EnvConfig:
+        return EnvConfig(**{**asdict(self), **changes})
+
+
+_PER_POSTURE = ("com", "rpy", "toes", "regions")
+_PER_INSTANT = ("instant_round", "instant_leg", "instant_kind", "instant_com", "instant_rpy", "instant_toes",
+                "in_stance", "instant_regions", "joint_angles", "normals", "mu", "forces", "torques",
+                "joint_targets", "s_mu", "s_tau", "mu_c_per_leg", "tau_c_per_leg", "instant_found")
+
+
+def first_rounds(plan: ClimbPlan, rounds: int) -> ClimbPlan:
+    """The plan cut after its first ``rounds`` rounds (postures 0..rounds and their instants)."""
+    if not 1 <= rounds <= plan.rounds:
+        raise ValueError(f"rounds must be in [1, {plan.rounds}] for this plan, got {rounds}")
+    keep = np.flatnonzero(np.asarray(plan.instant_round) <= rounds)
+    changes = {}
+    for name in _PER_POSTURE:
+        changes[name] = getattr(plan, name)[:rounds + 1]
+    for name in _PER_INSTANT:
+        value = getattr(plan, name)
+        changes[name] = value[keep] if isinstance(value, np.ndarray) else tuple(value[i] for i in keep)
+    return dataclasses.replace(plan, **changes)
+
+
+def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
+    """One environment as ``config`` says (``import climb_env`` registers it)."""
+    import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
+    from climb_env.plan_store import shipped_plan
+    from climb_env.safety_filter import SafetyFilter
+
+    kwargs = {"scenario": config.scenario, "mu": config.mu, "randomize": config.randomize,
+              "render_mode": render_mode}
+    if config.rounds is not None:
+        kwargs["plan"] = first_rounds(shipped_plan(config.scenario), config.rounds)
+    if config.max_episode_steps is not None:
+        kwargs["max_episode_steps"] = config.max_episode_steps
+    env = gym.make(ENV_ID, **kwargs)
+    if config.safety_filter:
+        env = SafetyFilter(env, s_mu=config.s_mu, s_tau=config.s_tau)
+    return env
+
+
+def _factory(config: EnvConfig, monitor: bool) -> Callable[[], gym.Env]:
+    def make() -> gym.Env:
+        env = make_env(config)
+        return Monitor(env, info_keywords=MONITOR_KEYWORDS) if monitor else env
+    return make
+
+
+def make_vec_env(config: EnvConfig, n_envs: int = 1, seed: int = 0, subprocess: bool | None = None) -> VecEnv:
+    """``n_envs`` monitored copies, seeded ``seed, seed + 1, ...``.
+
+    ``subprocess`` None uses :class:`SubprocVecEnv` for more than one environment (one PyBullet
+    client per process), :class:`DummyVecEnv` for one.
+    """
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    factories = [_factory(config, monitor=True) for _ in range(n_envs)]
+    use_subprocess = n_envs > 1 if subprocess is None else subprocess
+    vec = SubprocVecEnv(factories, start_method="forkserver") if use_subprocess else DummyVecEnv(factories)
+    vec.seed(seed)
+    return vec

@@ -1,0 +1,137 @@
+"""SafetyFilter: projects every proposed action onto the planner's safe force set before it acts.
+
+An action of ``TwoWallClimb-v0`` is the desired contact force at each toe. At every step the
+filter reads the measured stance, turns the proposed action into world forces, and replaces them
+by the nearest forces (least squares, :class:`planner.ForceProjector`) that
+
+* balance the robot's weight (equilibrium, eq. 3-6 of the paper),
+* lie in the friction cone shrunk by ``s_mu``: ``||f_t|| <= (mu / s_mu) f_n``,
+* keep every joint torque within ``tau_max / s_tau``,
+* push each stance toe with at least ``min_normal_force``.
+
+When that set is empty it applies the forces with the most margin (the least common violation of
+the bounds) and reports ``info["filter_feasible"] = False``. It never raises during an episode: if
+the stance cannot be read or the solver fails, the action passes through unchanged, with
+``filter_feasible = False`` and the reason in ``info["filter_reason"]`` (also logged).
+
+Keys added to ``info`` at every step:
+
+====================== =====================================================================
+``filter_correction``  ``||f_applied - f_proposed||`` over the stance toes (Frobenius) [N]
+``filter_feasible``    whether the applied forces satisfy every bound
+``filter_reason``      why not (empty when feasible)
+``filter_s_mu``        friction safety factor of the applied forces, as planned (not measured)
+``filter_s_tau``       torque safety factor of the applied forces, as planned
+``filter_time``        wall time of the filter on this step [s]
+====================== =====================================================================
+
+A lifted leg's action entries are ignored by the environment; the filter leaves them as proposed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from planner.force import DEFAULT_S_MU
+from planner.projection import DEFAULT_MIN_NORMAL_FORCE, ForceProjector, ProjectionResult
+
+logger = logging.getLogger(__name__)
+
+
+class SafetyFilter(gym.ActionWrapper):
+    """Projects each proposed action of a ``TwoWallClimb-v0`` environment onto the safe force set.
+
+    Args:
+        env: the environment (or a wrapper around it); its ``unwrapped`` must provide
+            ``measured_stance()``, ``action_to_forces(action)``, ``forces_to_action(forces)`` and
+            ``hexapod``.
+        s_mu: friction safety factor the cone is shrunk by (>= 1; the paper uses 1.8).
+        s_tau: torque safety factor, joint torques within ``tau_max / s_tau`` (>= 1).
+        min_normal_force: least normal force at each stance toe [N] (>= 0).
+    """
+
+    def __init__(self, env: gym.Env, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
+                 min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE) -> None:
+        super().__init__(env)
+        for name, value, low in (("s_mu", s_mu, 1.0), ("s_tau", s_tau, 1.0),
+                                 ("min_normal_force", min_normal_force, 0.0)):
+            if not np.isfinite(value) or value < low:
+                raise ValueError(f"SafetyFilter: {name} must be a number >= {low}, got {value}")
+        base = env.unwrapped
+        for method in ("measured_stance", "action_to_forces", "forces_to_action", "hexapod"):
+            if not hasattr(base, method):
+                raise TypeError(f"SafetyFilter needs a TwoWallClimb environment; {type(base).__name__} "
+                                f"has no '{method}'")
+        self.s_mu = float(s_mu)
+        self.s_tau = float(s_tau)
+        self.min_normal_force = float(min_normal_force)
+        self.projector = ForceProjector(base.hexapod)
+        self._report: dict[str, Any] = {}
+        self._low = self.action_space.low
+        self._high = self.action_space.high
+
+    def action(self, action) -> np.ndarray:
+        """The safe action closest to ``action`` (18,) at the current measured stance.
+
+        Raises ``ValueError`` only for a malformed action (wrong shape, NaN); any failure of the
+        stance readout or the solver passes the action through and is reported in ``info``.
+        """
+        start = time.perf_counter()
+        proposed = np.asarray(action, dtype=np.float32)
+        if proposed.shape != self.action_space.shape:
+            raise ValueError(f"SafetyFilter: action must have shape {self.action_space.shape}, "
+                             f"got {proposed.shape}")
+        if not np.isfinite(proposed).all():
+            raise ValueError("SafetyFilter: the proposed action contains NaN or inf; the filter "
+                             "projects forces, it cannot repair a broken policy output")
+        proposed = np.clip(proposed, self._low, self._high)
+        base = self.env.unwrapped
+        try:
+            stance = base.measured_stance()
+            forces = np.asarray(base.action_to_forces(proposed), dtype=float)
+            result = self.projector.project(stance, forces, self.s_mu, self.s_tau, self.min_normal_force)
+            safe, clipped = self._to_action(result, proposed, stance.in_stance)
+        except Exception as error:  # noqa: BLE001 -- the filter must not end an episode
+            reason = f"the filter passed the action through: {type(error).__name__}: {error}"
+            logger.warning(reason)
+            self._report = {"filter_correction": 0.0, "filter_feasible": False, "filter_reason": reason,
+                            "filter_s_mu": float("nan"), "filter_s_tau": float("nan"),
+                            "filter_time": time.perf_counter() - start}
+            return proposed
+        reason = result.reason
+        if clipped:
+            reason = "the safe forces exceed the action's force range and were clipped to it" + (
+                f"; {reason}" if reason else "")
+        self._report = {"filter_correction": result.correction,
+                        "filter_feasible": bool(result.feasible and not clipped),
+                        "filter_reason": reason, "filter_s_mu": result.s_mu, "filter_s_tau": result.s_tau,
+                        "filter_time": time.perf_counter() - start}
+        return safe
+
+    def _to_action(self, result: ProjectionResult, proposed: np.ndarray,
+                   in_stance: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The projected forces in action units (lifted legs as proposed), and whether the action's
+        force range clipped them."""
+        base = self.env.unwrapped
+        safe = np.asarray(base.forces_to_action(result.forces), dtype=np.float32)
+        lifted = np.repeat(~in_stance, 3)
+        safe[lifted] = proposed[lifted]
+        # forces_to_action clips to the action range: a safe force outside it comes back different.
+        clipped = float(np.abs(base.action_to_forces(safe) - result.forces)[in_stance].max()) > 1e-3
+        return safe, clipped
+
+    def step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(self.action(action))
+        info = dict(info)
+        info.update(self._report)
+        return observation, reward, terminated, truncated, info
+
+    @property
+    def last_report(self) -> dict[str, Any]:
+        """The filter's ``info`` entries of the last step."""
+        return dict(self._report)
