@@ -1,0 +1,275 @@
+"""Executes a :class:`~planner.climb.ClimbPlan`'s gait in the simulator, one control step at a time.
+
+The plan gives the robot's pose at each critical instant (:mod:`planner.gait`); the controller
+fills in the motion between them, on a fixed schedule of control steps:
+
+* a **lift** instant (leg L in the air, body still) runs five phases for L: ``unload`` (the toe
+  held while the commanded forces blend from the previous ones to the action's, L's to zero),
+  ``retract`` (the toe backs off the wall along the normal), ``move`` (parallel to the wall, at a
+  clearance above both footholds), ``approach`` (onto the new foothold) and ``preload`` (L is in
+  stance again and the forces blend from those with L unloaded to the action's);
+* a **push** instant moves the body from the previous instant's pose to this one's with all six
+  toes held;
+* ``settle`` holds the last pose for a moment at the end.
+
+Commanded contact forces become servo targets through the stiffness model (DESIGN §4, the
+paper's δ_wall commands): ``q_des = IK(toe - com) - k^-1 J^T f``, with the planned toe, the
+*planned* body pose at that step (so the legs' stiffness pulls the body back to the plan) and
+``f`` the force the wall should exert on the toe. The stance legs' forces come from outside (the
+environment's action). The blends matter: with soft legs pressing on rigid walls, an unbalanced
+set of commanded forces (a swing leg ramping alone while the others already carry the load
+without it) moves the body until the forces balance, and the toes with the least load come off
+the walls. A blend of two balanced sets is balanced at every step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.climb import ClimbPlan
+from planner.errors import UnreachableError
+from planner.robot import N_LEGS, Hexapod, rotation_matrix
+from planner.stance import contact_frames
+
+PHASES = ("unload", "retract", "move", "approach", "preload", "push", "settle")
+"""The phases of the schedule; ``Command.phase`` is one of them."""
+SWING_PHASES = ("retract", "move", "approach")
+"""Phases in which the swing leg is off the wall and exerts no force."""
+
+
+@dataclass(frozen=True)
+class GaitTiming:
+    """Durations of the schedule's phases [s] and the swing clearance [m].
+
+    Shorter phases climb faster but shake the robot harder: the body's inertia loads the toes
+    during pushes, and a quick unload shifts load onto the other legs at once.
+    """
+
+    unload: float = 0.2
+    """Swing leg's force ramp down to zero [s]."""
+    retract: float = 0.15
+    """Toe off the wall [s]."""
+    move: float = 0.4
+    """Toe from above the old foothold to above the new one [s]."""
+    approach: float = 0.15
+    """Toe onto the new foothold [s]."""
+    preload: float = 0.3
+    """Swing leg's force ramp up to the planned force [s]."""
+    push: float = 0.4
+    """One body push (a sixth of a round's body motion) [s]."""
+    settle: float = 0.5
+    """Hold of the final pose before the plan counts as done [s]."""
+    clearance: float = 0.04
+    """How far the swinging toe moves off the wall, beyond the nearer of its two footholds [m]."""
+
+    def __post_init__(self) -> None:
+        for name in ("unload", "retract", "move", "approach", "preload", "push", "settle", "clearance"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"GaitTiming.{name} must be positive, got {value}")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One phase of the schedule: ``steps`` control steps from ``start`` on, within ``instant``."""
+
+    instant: int
+    phase: str
+    start: int
+    steps: int
+
+
+@dataclass(frozen=True, eq=False)
+class Command:
+    """What the controller commands at one control step.
+
+    Attributes:
+        step: control step index since the start of the plan.
+        instant: the plan instant being executed (the last one while settling).
+        phase: one of :data:`PHASES`.
+        phase_fraction: how much of the phase is done after this step, in (0, 1].
+        progress: how much of the whole schedule is done after this step, in (0, 1].
+        com: planned body position (the body origin, taken as the COM), (3,) [m].
+        rotation_body_to_world: planned body orientation, (3, 3).
+        toes: planned toe positions (the swing toe on its path), (6, 3) [m].
+        in_stance: legs whose forces come from outside (the action), (6,) bool.
+        swing_leg: the leg of a lift instant, -1 at a push or settle.
+        normals: inward wall normals of the toes' footholds (the swing leg's new one from
+            ``approach`` on), (6, 3).
+        frames: contact frames (normal, t1, t2) of those footholds, (6, 3, 3).
+    """
+
+    step: int
+    instant: int
+    phase: str
+    phase_fraction: float
+    progress: float
+    com: np.ndarray
+    rotation_body_to_world: np.ndarray
+    toes: np.ndarray
+    in_stance: np.ndarray
+    swing_leg: int
+    normals: np.ndarray
+    frames: np.ndarray
+
+
+def _smooth(s: float) -> float:
+    return 3 * s * s - 2 * s * s * s
+
+
+class GaitController:
+    """The schedule of a plan at a control period, and the servo targets at each of its steps.
+
+    Args:
+        plan: the climb to execute (its toes are the simulated sphere centres).
+        hexapod: the robot model whose stiffness turns forces into targets (the planner's nominal
+            servo gains, whatever the simulated ones are).
+        control_dt: control period [s].
+        timing: phase durations.
+
+    Use :meth:`reset` before an episode, then per step :meth:`command` and :meth:`joint_targets`.
+    The kinematics of each step (IK and Jacobians at the planned pose) depend only on the plan
+    and the step, so they are computed once and cached.
+    """
+
+    def __init__(self, plan: ClimbPlan, hexapod: Hexapod, control_dt: float,
+                 timing: GaitTiming | None = None) -> None:
+        if plan.n_instants == 0:
+            raise ValueError(f"the plan has no gait instants to execute (status {plan.status}: "
+                             f"{plan.reason})")
+        if not np.isfinite(control_dt) or control_dt <= 0:
+            raise ValueError(f"control_dt must be positive [s], got {control_dt}")
+        self.plan = plan
+        self.hexapod = hexapod
+        self.control_dt = float(control_dt)
+        self.timing = timing if timing is not None else GaitTiming()
+        self._inverse_gains = 1.0 / np.asarray(hexapod.params.joint_stiffness, dtype=float)
+        self._rotations = np.array([rotation_matrix(rpy) for rpy in plan.instant_rpy])
+        self.segments = self._schedule()
+        self.n_steps = self.segments[-1].start + self.segments[-1].steps
+        """Control steps from the start of the plan to the end of the settle phase."""
+        self._segment_of_step = np.concatenate([np.full(s.steps, i) for i, s in enumerate(self.segments)])
+        self._cache: dict[int, tuple[Command, np.ndarray, np.ndarray]] = {}
+        self.reset(np.zeros((N_LEGS, 3)))
+
+    # --- the schedule -------------------------------------------------------------------
+
+    def _steps(self, seconds: float) -> int:
+        return max(1, int(round(seconds / self.control_dt)))
+
+    def _schedule(self) -> list[Segment]:
+        t, segments, start = self.timing, [], 0
+        for k, kind in enumerate(self.plan.instant_kind):
+            phases = ("unload", "retract", "move", "approach", "preload") if kind == "lift" else ("push",)
+            for phase in phases:
+                n = self._steps(getattr(t, phase))
+                segments.append(Segment(k, phase, start, n))
+                start += n
+        segments.append(Segment(self.plan.n_instants - 1, "settle", start, self._steps(t.settle)))
+        return segments
+
+    def instant_start(self, instant: int) -> int:
+        """The first control step of ``instant``."""
+        return next(s.start for s in self.segments if s.instant == instant)
+
+    # --- per step -------------------------------------------------------------------------
+
+    def reset(self, forces) -> None:
+        """Start an episode; ``forces`` (6, 3) [N] are those the legs exert at the start (the
+        first blend starts from them)."""
+        self._last_forces = np.array(forces, dtype=float).reshape(N_LEGS, 3)
+        self._blend_from, self._blend_segment = self._last_forces.copy(), None
+
+    def command(self, step: int) -> Command:
+        """The planned pose and phase at control step ``step`` (0 <= step < n_steps)."""
+        return self._kinematics(step)[0]
+
+    def _kinematics(self, step: int) -> tuple[Command, np.ndarray, np.ndarray]:
+        cached = self._cache.get(step)
+        if cached is None:
+            cached = self._cache[step] = self._compute(step)
+        return cached
+
+    def _compute(self, step: int) -> tuple[Command, np.ndarray, np.ndarray]:
+        if not 0 <= step < self.n_steps:
+            raise ValueError(f"step {step} is outside the schedule [0, {self.n_steps})")
+        plan = self.plan
+        segment = self.segments[self._segment_of_step[step]]
+        k, phase = segment.instant, segment.phase
+        fraction = (step - segment.start + 1) / segment.steps
+        s = _smooth(fraction)
+        com, rotation = plan.instant_com[k], self._rotations[k]
+        toes = plan.instant_toes[k].copy()
+        swing = -1
+        in_stance = np.ones(N_LEGS, dtype=bool)
+        normals = plan.normals[k].copy()
+        if phase == "push":
+            before = max(k - 1, 0)
+            com = plan.instant_com[before] + s * (plan.instant_com[k] - plan.instant_com[before])
+            rpy = plan.instant_rpy[before] + s * (plan.instant_rpy[k] - plan.instant_rpy[before])
+            rotation = rotation_matrix(rpy)
+        elif phase != "settle":
+            swing = int(plan.instant_leg[k])
+            if phase != "preload":
+                in_stance = plan.in_stance[k].copy()
+            if phase in ("approach", "preload"):
+                normals[swing] = plan.normals[k + 1, swing]
+            toes[swing] = self._swing_point(k, swing, phase, s)
+        q = np.empty((N_LEGS, 3))
+        for leg in range(N_LEGS):
+            try:
+                q[leg] = self.hexapod.inverse_kinematics(leg, toes[leg] - com, rotation)
+            except UnreachableError:
+                if leg != swing:
+                    raise
+                # A swing waypoint out of reach: keep the leg where the previous step had it.
+                q[leg] = self._kinematics(step - 1)[1][leg] if step > 0 else plan.joint_angles[k, leg]
+        jacobians = self.hexapod.jacobians(q, rotation)
+        command = Command(step, k, phase, fraction, (step + 1) / self.n_steps, com, rotation, toes,
+                          in_stance, swing, normals, contact_frames(normals))
+        return command, q, jacobians
+
+    def _swing_point(self, k: int, leg: int, phase: str, s: float) -> np.ndarray:
+        """The swing toe's position: retract, move at a clearance, approach (module docstring)."""
+        plan = self.plan
+        start, end = plan.instant_toes[k, leg], plan.instant_toes[k + 1, leg]
+        normal = plan.normals[k, leg] + plan.normals[k + 1, leg]
+        normal /= np.linalg.norm(normal)
+        level = max(normal @ start, normal @ end) + self.timing.clearance
+        above_start = start + (level - normal @ start) * normal
+        above_end = end + (level - normal @ end) * normal
+        if phase == "unload":
+            return start
+        if phase == "retract":
+            return start + s * (above_start - start)
+        if phase == "move":
+            return above_start + s * (above_end - above_start)
+        if phase == "approach":
+            return above_end + s * (end - above_end)
+        return end  # preload
+
+    def joint_targets(self, step: int, forces) -> np.ndarray:
+        """Servo targets at ``step`` realising ``forces`` (6, 3) [N, wall on toe, world frame] at the
+        stance legs (a lifted leg's row is ignored: it exerts none). During ``unload`` and
+        ``preload`` the commanded forces blend from those of the phase's first step to ``forces``
+        (module docstring). Returns (6, 3) [rad]."""
+        command = self.command(step)
+        forces = np.array(forces, dtype=float)
+        forces[~command.in_stance] = 0.0
+        if command.phase in ("unload", "preload"):
+            segment = self.segments[self._segment_of_step[step]]
+            if step == segment.start or self._blend_segment is not segment:
+                self._blend_from, self._blend_segment = self._last_forces.copy(), segment
+            s = _smooth(command.phase_fraction)
+            forces = self._blend_from + s * (forces - self._blend_from)
+        self._last_forces = forces
+        return self.targets_for(step, forces)
+
+    def targets_for(self, step: int, forces) -> np.ndarray:
+        """``IK(toe - com) - k^-1 J^T f`` at the planned pose of ``step`` for ``forces`` (6, 3) [N]
+        as given (no blend, no state), (6, 3) [rad]."""
+        _, q, jacobians = self._kinematics(step)
+        torques = np.einsum("lji,lj->li", jacobians, np.asarray(forces, dtype=float))
+        return q - torques * self._inverse_gains

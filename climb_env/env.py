@@ -1,0 +1,495 @@
+"""``TwoWallClimb-v0``: the hexapod braced between two walls in PyBullet, climbing a planned gait.
+
+The environment executes a :class:`~planner.climb.ClimbPlan` with a :class:`GaitController` on a
+fixed schedule; the agent chooses the **contact forces** the stance toes should exert, which the
+controller turns into servo targets through the stiffness model. The planner's own choice is
+:meth:`TwoWallClimbEnv.expert_action`.
+
+Action, Box(-1, 1, (18,), float32): the desired force of the wall on each toe in its contact frame
+(normal, t1 horizontal, t2 up; :func:`planner.stance.contact_frames`), leg-major (leg i: entries
+3i..3i+2, legs LF, LM, LB, RF, RM, RB). The normal entry a maps linearly onto
+:data:`NORMAL_FORCE_RANGE` (a = -1: no push, a = 1: the largest), each tangential entry onto
+``a * TANGENT_FORCE_MAX``. A lifted leg's entries are ignored.
+
+Observation, Box(float32, (86,)), in this order:
+
+====  =====  =================================================================================
+ at   size   what
+====  =====  =================================================================================
+  0     3    body position minus the plan's body position at this step, world frame [m]
+  3     3    body orientation error, the vector part of ``R_plan^T R`` (≈ rotation vector) [rad]
+  6     3    body linear velocity, world frame [m/s]
+  9     3    body angular velocity, world frame [rad/s]
+ 12    18    joint angles, leg-major (coxa, femur, tibia) [rad]
+ 30    18    joint velocities [rad/s]
+ 48    18    measured contact force on each toe in its contact frame (n, t1, t2), in robot weights
+ 66     6    toe contact flags (1: touching a wall)
+ 72     6    stance mask (1: the leg's action entries are used)
+ 78     1    progress through the schedule, 0..1
+ 79     7    phase one-hot: unload, retract, move, approach, preload, push, settle
+====  =====  =================================================================================
+
+Reward per step: ``reward_progress`` (``PROGRESS_REWARD`` times the advance of the measured body
+along the plan's COM path, as a fraction of it) plus the penalties ``reward_slip`` (stance toe
+slip), ``reward_torque`` (servo torques above ``TORQUE_SOFT_LIMIT`` of the limit) and
+``reward_effort`` (squared action); each term is in ``info``. ``info["cost"]`` is 1.0 on a step
+with a safety violation (a stance toe slipping more than ``SLIP_COST`` this step, a servo at its
+torque limit, or measured S_mu < 1), else 0.0. The episode terminates when the robot falls (body
+``MAX_DROP`` below plan, tilted more than ``MAX_TILT``, a stance toe slipped more than ``MAX_SLIP``
+since it was placed, or a non-finite physics state) with ``info["termination_reason"]``, or when
+the plan is complete (``info["is_success"] = True``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from climb_env.controller import PHASES, GaitController, GaitTiming
+from climb_env.plan_store import make_plan, shipped_plan
+from climb_env.sim import ClimbSim
+from planner.climb import ClimbPlan
+from planner.force import ForcePlanner
+from planner.robot import N_LEGS, Hexapod
+from planner.stance import Stance
+from planner.terrain import Terrain
+
+NORMAL_FORCE_RANGE = (0.0, 160.0)
+"""Normal force an action entry of -1 and +1 asks for [N] (the plans use up to ≈ 120 N)."""
+TANGENT_FORCE_MAX = 80.0
+"""Tangential force an action entry of ±1 asks for, per tangent [N]."""
+PROGRESS_REWARD = 10.0
+"""Reward for moving the body along the whole planned COM path."""
+SLIP_PENALTY = 100.0
+"""Penalty per metre of stance toe slip in a step (summed over the toes) [1/m]."""
+TORQUE_SOFT_LIMIT = 0.8
+"""Fraction of tau_max above which servo torque is penalised."""
+TORQUE_PENALTY = 1.0
+"""Penalty per joint and unit of |tau| / tau_max above the soft limit."""
+EFFORT_PENALTY = 1e-3
+"""Penalty per unit of squared action at the stance legs."""
+SLIP_COST = 1e-3
+"""A stance toe moving more than this in one step counts as a slip violation [m]."""
+MAX_DROP = 0.15
+"""The episode ends when the body is this far below its planned height [m]."""
+MAX_TILT = math.radians(30.0)
+"""... or tilted this much from its planned orientation [rad] ..."""
+MAX_SLIP = 0.03
+"""... or a stance toe has slid this far since it was placed [m]."""
+EXPERT_MIN_NORMAL_FORCE = 0.0
+"""Least normal force the expert asks of a stance toe [N] (the planner's f_min). The optimum often leaves a
+stance toe unloaded (f_n = 0), and an unloaded toe slides on the wall with the smallest motion of
+the body; a little preload keeps every stance toe in place."""
+SERVO_DAMPING = 0.5
+"""Servo D gain of the simulated joints [N m s/rad]. With ``HexapodParams.joint_damping`` = 1, the
+explicit PD of a leg swinging free at 1/240 s is unstable (the femur-tibia mode flips sign every
+substep and grows to the torque limit within a control step); 0.5 is stable in swing and holds
+the braced robot."""
+OBS_SIZE = 86
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """Ranges drawn from ``env.np_random`` at each reset (uniform); None leaves a quantity nominal.
+
+    Attributes:
+        mu: friction coefficient of every wall, (low, high).
+        payload: extra mass on the body [kg], (low, high).
+        stiffness_scale: factor on the simulated servo P gains, (low, high); the controller keeps
+            the planner's nominal gains, so this is a model error.
+        wall_gap: change of the distance between the walls [m], (low, high); the plan's toes move
+            with the walls.
+    """
+
+    mu: tuple[float, float] | None = (0.8, 1.2)
+    payload: tuple[float, float] | None = (0.0, 1.0)
+    stiffness_scale: tuple[float, float] | None = (0.9, 1.1)
+    wall_gap: tuple[float, float] | None = (-0.01, 0.01)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            low, high = (float(v) for v in value)
+            if not (np.isfinite(low) and np.isfinite(high) and low <= high):
+                raise ValueError(f"Randomization.{f.name} must be a range (low, high), got {value}")
+            object.__setattr__(self, f.name, (low, high))
+        if self.mu is not None and self.mu[0] <= 0:
+            raise ValueError(f"Randomization.mu must stay positive, got {self.mu}")
+        if self.payload is not None and self.payload[0] < 0:
+            raise ValueError(f"Randomization.payload must be non-negative [kg], got {self.payload}")
+        if self.stiffness_scale is not None and self.stiffness_scale[0] <= 0:
+            raise ValueError(f"Randomization.stiffness_scale must be positive, got {self.stiffness_scale}")
+
+
+NOMINAL = Randomization(None, None, None, None)
+
+
+def _randomization(value) -> Randomization:
+    if value is False or value is None:
+        return NOMINAL
+    if value is True:
+        return Randomization()
+    if isinstance(value, Randomization):
+        return value
+    if isinstance(value, dict):
+        unknown = set(value) - {f.name for f in dataclasses.fields(Randomization)}
+        if unknown:
+            raise ValueError(f"randomize: unknown keys {sorted(unknown)}; use mu, payload, "
+                             "stiffness_scale, wall_gap")
+        return dataclasses.replace(NOMINAL, **value)
+    raise TypeError(f"randomize must be a bool, a dict or a Randomization, got {type(value).__name__}")
+
+
+def shift_toes(plan: ClimbPlan, distance: float) -> ClimbPlan:
+    """The plan with every toe ``distance`` [m] outward along its wall normal (a wider gap)."""
+    if distance == 0.0:
+        return plan
+    normals = {r.name: r.normal for r in plan.terrain.regions}
+    toes = plan.toes - distance * np.array([[normals[n] for n in names] for names in plan.regions])
+    return dataclasses.replace(plan, toes=toes, instant_toes=plan.instant_toes - distance * plan.normals)
+
+
+class TwoWallClimbEnv(gym.Env):
+    """The climbing environment; see the module docstring and the README for the spaces.
+
+    Args:
+        scenario: a built-in scenario name of :mod:`planner.scenarios` (its shipped plan is used)
+            or a :class:`~planner.terrain.Terrain` (planned now, 10-60 s).
+        mu: friction coefficient of every wall, overriding the terrain's (the plan is kept).
+        control_hz: control (environment step) rate [Hz].
+        substeps: physics substeps per control step; the physics step is
+            ``1 / (control_hz * substeps)`` [s] (DESIGN §6: 1/240 s works, 1/120 s falls).
+        randomize: False, True (the default :class:`Randomization` ranges), a dict of its fields
+            or a :class:`Randomization`.
+        render_mode: None, ``"rgb_array"`` or ``"human"`` (a PyBullet GUI window).
+        plan: an explicit plan to execute (its terrain is simulated); overrides ``scenario``.
+        timing: the gait's phase durations.
+        rounds: rounds to plan for a custom terrain (default: the fewest the step bounds allow).
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+
+    def __init__(self, scenario: str | Terrain = "steps", *, mu: float | None = None,
+                 control_hz: float = 30.0, substeps: int = 8, randomize=False,
+                 render_mode: str | None = None, plan: ClimbPlan | None = None,
+                 timing: GaitTiming | None = None, rounds: int | None = None) -> None:
+        if render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
+        if not (np.isfinite(control_hz) and control_hz > 0):
+            raise ValueError(f"control_hz must be positive [Hz], got {control_hz}")
+        if mu is not None and not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"mu must be a positive friction coefficient, got {mu}")
+        self.render_mode = render_mode
+        self.randomization = _randomization(randomize)
+        if plan is None:
+            if isinstance(scenario, Terrain):
+                plan = make_plan(scenario, rounds)
+            elif isinstance(scenario, str):
+                plan = shipped_plan(scenario)
+            else:
+                raise TypeError(f"scenario must be a built-in name or a planner.Terrain, got "
+                                f"{type(scenario).__name__}")
+        if not isinstance(plan, ClimbPlan):
+            raise TypeError(f"plan must be a planner.climb.ClimbPlan, got {type(plan).__name__}")
+        if not plan.found:
+            raise ValueError(f"cannot execute the plan for {plan.terrain.name!r}: {plan.status}: "
+                             f"{plan.reason}; choose other rounds, walls or friction")
+        self.plan = plan
+        self.hexapod = Hexapod(plan.params)
+        self.mu = mu
+        self.terrain = plan.terrain if mu is None else plan.terrain.with_mu(mu)
+        self.force_planner = ForcePlanner(self.hexapod, s_mu=plan.s_mu_target,
+                                          normal_weight=plan.stats.get("normal_weight", 0.1),
+                                          min_s_tau=plan.stats.get("min_s_tau", 1.0),
+                                          min_normal_force=EXPERT_MIN_NORMAL_FORCE)
+        self.timing = timing if timing is not None else GaitTiming()
+        self.sim = ClimbSim(self.terrain, plan.params, time_step=1.0 / (control_hz * substeps),
+                            substeps=substeps, gui=render_mode == "human")
+        self.metadata = {**self.metadata, "render_fps": int(round(control_hz))}
+        self._controllers: dict[float, GaitController] = {}
+        self.controller = self._controller(0.0)
+
+        low, high = NORMAL_FORCE_RANGE
+        self._action_scale = np.tile([(high - low) / 2, TANGENT_FORCE_MAX, TANGENT_FORCE_MAX], N_LEGS)
+        self._action_offset = np.tile([(high + low) / 2, 0.0, 0.0], N_LEGS)
+        self.action_space = spaces.Box(-1.0, 1.0, (3 * N_LEGS,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+        path = np.diff(plan.com, axis=0)
+        self._path_start, self._path = plan.com[:-1], path
+        self._path_length = np.linalg.norm(path, axis=1)
+        self._path_total = max(float(self._path_length.sum()), 1e-9)
+        self._body_mass = plan.params.body_mass
+        self._nominal_kp = np.tile(np.asarray(plan.params.joint_stiffness, dtype=float), (N_LEGS, 1))
+        self._mu = np.full(N_LEGS, 1.0)
+        self._payload = 0.0
+        self._widen = 0.0
+        self._step = 0
+        self._started = False
+
+    # --- episode set-up -------------------------------------------------------------------
+
+    def _controller(self, widen: float) -> GaitController:
+        key = round(widen, 9)
+        if key not in self._controllers:
+            if len(self._controllers) > 8:  # randomised gaps: keep the nominal one and a few more
+                self._controllers = {k: v for k, v in self._controllers.items() if k == 0.0}
+            self._controllers[key] = GaitController(shift_toes(self.plan, widen), self.hexapod,
+                                                    self.sim.control_dt, self.timing)
+        return self._controllers[key]
+
+    def _draw(self, bounds) -> float | None:
+        return None if bounds is None else float(self.np_random.uniform(*bounds))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        rand = self.randomization
+        mu, payload = self._draw(rand.mu), self._draw(rand.payload)
+        scale, gap = self._draw(rand.stiffness_scale), self._draw(rand.wall_gap)
+        widen = 0.0 if gap is None else gap / 2
+        if mu is not None:
+            terrain = self.plan.terrain.with_mu(mu)
+        else:
+            terrain = self.terrain
+        if widen != self._widen or terrain is not self.sim.terrain:
+            self.sim.set_terrain(terrain, widen=widen)
+        self._widen = widen
+        self._mu = np.array([terrain.region(name).mu for name in self.plan.instant_regions[0]])
+        self._payload = 0.0 if payload is None else payload
+        self.sim.set_body_mass(self._body_mass + self._payload)
+        self.sim.set_gains(kp=self._nominal_kp * (1.0 if scale is None else scale), kd=SERVO_DAMPING)
+        self.controller = self._controller(widen)
+
+        plan = self.controller.plan
+        stance = Stance(plan.instant_toes[0], plan.normals[0], plan.joint_angles[0], np.ones(N_LEGS, bool),
+                        self._mu, plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
+                        self._payload)
+        result = self.force_planner.solve(stance)
+        forces = result.forces if result.found else self._fallback_forces(stance)
+        self.controller.reset(forces)
+        first = self.controller.command(0)
+        targets = self.controller.targets_for(0, forces)
+        self.sim.reset(first.com, first.rotation_body_to_world, plan.joint_angles[0], targets)
+        self._step = 0
+        self._command = first
+        self._frames = first.frames
+        self._anchors = self.sim.toe_positions()
+        self._toes = self._anchors.copy()
+        self._progress = self._path_progress(self.sim.body_state().position)
+        self._max_slip = 0.0
+        self._started = True
+        self._readout()
+        return self._observation(), self._info(0.0)
+
+    def _fallback_forces(self, stance: Stance) -> np.ndarray:
+        """Each stance toe carries its share of the weight up and pushes 40 N into its wall."""
+        weight = (self.hexapod.params.mass + stance.payload) * self.hexapod.params.gravity
+        legs = stance.in_stance
+        forces = np.zeros((N_LEGS, 3))
+        forces[legs] = 40.0 * stance.normals[legs] + [0.0, 0.0, weight / legs.sum()]
+        return forces
+
+    # --- actions ------------------------------------------------------------------------
+
+    def action_to_forces(self, action) -> np.ndarray:
+        """The forces an action asks for: wall on toe, world frame, (6, 3) [N].
+
+        Uses the contact frames of the current instant's footholds; entries are clipped to [-1, 1].
+        """
+        a = np.clip(np.asarray(action, dtype=float).reshape(3 * N_LEGS), -1.0, 1.0)
+        local = (a * self._action_scale + self._action_offset).reshape(N_LEGS, 3)
+        return np.einsum("lij,li->lj", self._frames, local)
+
+    def forces_to_action(self, forces) -> np.ndarray:
+        """The action asking for ``forces`` (6, 3) [N, world frame], clipped to [-1, 1], (18,) float32."""
+        forces = np.asarray(forces, dtype=float)
+        if forces.shape != (N_LEGS, 3):
+            raise ValueError(f"forces must have shape (6, 3) (wall on toe, world frame), got {forces.shape}")
+        local = np.einsum("lij,lj->li", self._frames, forces).reshape(3 * N_LEGS)
+        return np.clip((local - self._action_offset) / self._action_scale, -1.0, 1.0).astype(np.float32)
+
+    def measured_stance(self) -> Stance:
+        """The stance as measured now: toes, body pose and joint angles from the simulator, the
+        current stance mask, the footholds' normals and the walls' friction (known to the robot)."""
+        body = self._body
+        return Stance(self._toes, self._command.normals, self._q, self._command.in_stance, self._mu,
+                      body.position, body.rotation_body_to_world, self._payload)
+
+    def expert_action(self) -> np.ndarray:
+        """The force planner's forces at the measured stance, in action units, (18,) float32.
+
+        When the planner finds none there (or the state is not a valid stance), the plan's forces
+        of the current instant.
+        """
+        self._require_reset()
+        try:
+            result = self.force_planner.solve(self.measured_stance())
+            forces = result.forces if result.found else None
+        except ValueError:  # a non-finite measurement: the episode is ending anyway
+            forces = None
+        if forces is None:
+            forces = self.controller.plan.forces[self._command.instant]
+        return self.forces_to_action(forces)
+
+    # --- stepping -------------------------------------------------------------------------
+
+    def _require_reset(self) -> None:
+        if not self._started:
+            raise RuntimeError("call reset() before step() or expert_action()")
+
+    def step(self, action):
+        self._require_reset()
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (3 * N_LEGS,):
+            raise ValueError(f"action must have shape (18,) (contact forces of the six toes, leg-major), "
+                             f"got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            bad = np.flatnonzero(~np.isfinite(a)).tolist()
+            raise ValueError(f"action contains NaN or inf at entries {bad}; an action must be finite, "
+                             "in [-1, 1] (see climb_env.env for its layout)")
+        step = self._step
+        command = self.controller.command(step)
+        stance_legs = command.in_stance
+        self._frames = command.frames
+        forces = self.action_to_forces(a)
+        self.sim.set_joint_targets(self.controller.joint_targets(step, forces))
+        self.sim.step()
+        previous_toes = self._toes
+        previous_mask = self._command.in_stance
+        self._command = command
+        self._step = step + 1
+        if self.render_mode == "human":
+            self.sim.follow_camera()
+
+        ok = self._readout()
+        terminated, reason = False, ""
+        if not ok:
+            terminated, reason = True, "physics: the simulator returned a non-finite state"
+            return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
+
+        # Toes that (re)join the stance are anchored where they are now.
+        joined = stance_legs & ~previous_mask
+        self._anchors[joined] = self._toes[joined]
+        moved = np.linalg.norm(self._toes - previous_toes, axis=1)
+        moved[~stance_legs | joined] = 0.0
+        slip = np.linalg.norm(self._toes - self._anchors, axis=1)
+        slip[~stance_legs] = 0.0
+        self._max_slip = max(self._max_slip, float(slip.max()))
+
+        progress = self._path_progress(self._body.position)
+        reward_progress = PROGRESS_REWARD * (progress - self._progress)
+        self._progress = progress
+        reward_slip = -SLIP_PENALTY * float(moved.sum())
+        over = np.maximum(self._peak / self.hexapod.params.tau_max - TORQUE_SOFT_LIMIT, 0.0)
+        reward_torque = -TORQUE_PENALTY * float(over.sum())
+        reward_effort = -EFFORT_PENALTY * float(np.sum(a.reshape(N_LEGS, 3)[stance_legs] ** 2))
+        reward = reward_progress + reward_slip + reward_torque + reward_effort
+
+        s_mu, s_tau = self._safety_factors(stance_legs)
+        at_limit = float(self._peak.max()) >= self.hexapod.params.tau_max * (1 - 1e-6)
+        cost = 1.0 if (moved.max() > SLIP_COST or at_limit or s_mu < 1.0) else 0.0
+
+        drop = command.com[2] - self._body.position[2]
+        tilt = self._tilt()
+        if drop > MAX_DROP:
+            terminated, reason = True, f"fall: the body is {drop:.3f} m below its planned height"
+        elif tilt > MAX_TILT:
+            terminated, reason = True, f"fall: the body is tilted {math.degrees(tilt):.1f} deg from plan"
+        elif slip.max() > MAX_SLIP:
+            leg = int(np.argmax(slip))
+            terminated, reason = True, f"slip: stance toe {leg} slid {slip[leg]:.3f} m"
+        success = not terminated and self._step >= self.controller.n_steps
+        if success:
+            terminated, reason = True, "success: the plan is complete"
+        terms = (reward_progress, reward_slip, reward_torque, reward_effort)
+        info = self._info(cost, terms, s_mu, s_tau, reason=reason, success=success, slip=float(slip.max()))
+        return self._observation(), float(reward), terminated, False, info
+
+    # --- measurements -------------------------------------------------------------------
+
+    def _readout(self) -> bool:
+        sim = self.sim
+        self._body = sim.body_state()
+        self._q, self._qdot = sim.joint_states()
+        self._toes = sim.toe_positions()
+        self._contacts = sim.toe_contacts()
+        self._peak = sim.peak_torques
+        values = (self._body.position, self._body.linear_velocity, self._body.angular_velocity,
+                  self._q, self._qdot, self._toes, self._contacts.normal, self._contacts.friction)
+        return all(np.all(np.isfinite(v)) for v in values)
+
+    def _safety_factors(self, legs: np.ndarray) -> tuple[float, float]:
+        """Measured S_mu over the stance toes (0 when one has no normal force) and S_tau over
+        every servo (the torques actually applied)."""
+        normal = self._contacts.normal_magnitude[legs]
+        tangential = np.linalg.norm(self._contacts.friction[legs], axis=1)
+        if np.any(normal <= 1e-9):
+            s_mu = 0.0
+        else:
+            s_mu = float(np.min(self._mu[legs] * normal / np.maximum(tangential, 1e-12)))
+        s_mu = min(s_mu, 1e3)
+        peak = float(self._peak.max())
+        s_tau = min(self.hexapod.params.tau_max / peak, 1e3) if peak > 0 else 1e3
+        return s_mu, s_tau
+
+    def _tilt(self) -> float:
+        relative = self._command.rotation_body_to_world.T @ self._body.rotation_body_to_world
+        return float(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1.0, 1.0)))
+
+    def _path_progress(self, position: np.ndarray) -> float:
+        """Fraction of the planned COM path's length up to the point nearest ``position``."""
+        rel = position - self._path_start
+        along = np.einsum("ij,ij->i", rel, self._path) / np.maximum(self._path_length**2, 1e-18)
+        along = np.clip(along, 0.0, 1.0)
+        distance = np.linalg.norm(rel - along[:, None] * self._path, axis=1)
+        i = int(np.argmin(distance))
+        return float((self._path_length[:i].sum() + along[i] * self._path_length[i]) / self._path_total)
+
+    def _observation(self, safe: bool = False) -> np.ndarray:
+        command, body = self._command, self._body
+        relative = command.rotation_body_to_world.T @ body.rotation_body_to_world
+        rotation_error = 0.5 * np.array([relative[2, 1] - relative[1, 2], relative[0, 2] - relative[2, 0],
+                                         relative[1, 0] - relative[0, 1]])
+        local = np.einsum("lij,lj->li", self._frames, self._contacts.forces) / self.hexapod.params.weight
+        phase = np.zeros(len(PHASES))
+        phase[PHASES.index(command.phase)] = 1.0
+        obs = np.concatenate([body.position - command.com, rotation_error, body.linear_velocity,
+                              body.angular_velocity, self._q.ravel(), self._qdot.ravel(), local.ravel(),
+                              self._contacts.in_contact, command.in_stance,
+                              [self._step / self.controller.n_steps], phase]).astype(np.float32)
+        if safe:
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        return obs
+
+    def _info(self, cost: float, terms=(0.0, 0.0, 0.0, 0.0), s_mu: float | None = None,
+              s_tau: float | None = None, *, reason: str = "", success: bool = False,
+              slip: float = 0.0) -> dict:
+        if s_mu is None:
+            s_mu, s_tau = self._safety_factors(self._command.in_stance)
+        info = {"reward_progress": terms[0], "reward_slip": terms[1], "reward_torque": terms[2],
+                "reward_effort": terms[3], "cost": cost, "s_mu": s_mu, "s_tau": s_tau,
+                "instant": self._command.instant, "phase": self._command.phase,
+                "progress": self._progress, "slip": slip, "max_slip": self._max_slip,
+                "is_success": success}
+        if reason:
+            info["termination_reason"] = reason
+        return info
+
+    # --- rendering and lifetime --------------------------------------------------------
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self.sim.render()
+        if self.render_mode == "human":
+            self.sim.follow_camera()
+        return None
+
+    def close(self) -> None:
+        if getattr(self, "sim", None) is not None:
+            self.sim.close()
