@@ -30,13 +30,14 @@ Observation, Box(float32, (86,)), in this order:
 ====  =====  =================================================================================
 
 Reward per step: ``reward_progress`` (``PROGRESS_REWARD`` times the advance of the measured body
-along the plan's COM path, as a fraction of it) plus the penalties ``reward_slip`` (stance toe
-slip), ``reward_torque`` (servo torques above ``TORQUE_SOFT_LIMIT`` of the limit) and
+along the plan's COM path, as a fraction of it) plus the penalties ``reward_slip`` (slip of the
+loaded stance toes), ``reward_torque`` (servo torques above ``TORQUE_SOFT_LIMIT`` of the limit) and
 ``reward_effort`` (squared action); each term is in ``info``. ``info["cost"]`` is 1.0 on a step
-with a safety violation (a stance toe slipping more than ``SLIP_COST`` this step, a servo at its
-torque limit, or measured S_mu < 1), else 0.0. The episode terminates when the robot falls (body
-``MAX_DROP`` below plan, tilted more than ``MAX_TILT``, a stance toe slipped more than ``MAX_SLIP``
-since it was placed, or a non-finite physics state) with ``info["termination_reason"]``, or when
+with a safety violation (a loaded stance toe slipping more than ``SLIP_COST`` this step, a servo at
+its torque limit, or measured S_mu < 1 over the loaded stance toes), else 0.0. The episode
+terminates when the robot falls (body ``MAX_DROP`` below plan, tilted more than ``MAX_TILT``, a
+loaded stance toe slipped more than ``MAX_SLIP`` since it was loaded, or a non-finite physics
+state) with ``info["termination_reason"]``, or when
 the plan is complete (``info["is_success"] = True``).
 """
 
@@ -82,9 +83,13 @@ MAX_TILT = math.radians(30.0)
 MAX_SLIP = 0.03
 """... or a stance toe has slid this far since it was placed [m]."""
 EXPERT_MIN_NORMAL_FORCE = 0.0
-"""Least normal force the expert asks of a stance toe [N] (the planner's f_min). The optimum often leaves a
-stance toe unloaded (f_n = 0), and an unloaded toe slides on the wall with the smallest motion of
-the body; a little preload keeps every stance toe in place."""
+"""Least normal force the expert asks of a stance toe [N] (the planner's f_min). The optimum often
+leaves a stance toe unloaded; raising this to 5-10 N made the steps climb fail (more torque, more
+slip elsewhere), so the expert keeps the paper's f_min = 0."""
+SLIP_LOAD = 5.0
+"""Slip is measured on stance toes pressing with at least this normal force [N]: an unloaded toe
+carries nothing, and it slides with the smallest motion of the body (up to ≈ 15 mm on the steps
+climb) without any effect on the robot; its anchor follows it until it is loaded again."""
 SERVO_DAMPING = 0.5
 """Servo D gain of the simulated joints [N m s/rad]. With ``HexapodParams.joint_damping`` = 1, the
 explicit PD of a leg swinging free at 1/240 s is unstable (the femur-tibia mode flips sign every
@@ -373,11 +378,12 @@ class TwoWallClimbEnv(gym.Env):
             terminated, reason = True, "physics: the simulator returned a non-finite state"
             return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
 
-        # Toes that (re)join the stance are anchored where they are now.
-        joined = stance_legs & ~previous_mask
-        self._anchors[joined] = self._toes[joined]
+        # Toes that (re)join the stance, or carry no load, are anchored where they are now.
+        loaded = stance_legs & (self._contacts.normal_magnitude >= SLIP_LOAD)
+        free = ~loaded | ~previous_mask
+        self._anchors[free] = self._toes[free]
         moved = np.linalg.norm(self._toes - previous_toes, axis=1)
-        moved[~stance_legs | joined] = 0.0
+        moved[free] = 0.0
         slip = np.linalg.norm(self._toes - self._anchors, axis=1)
         slip[~stance_legs] = 0.0
         self._max_slip = max(self._max_slip, float(slip.max()))
@@ -391,7 +397,7 @@ class TwoWallClimbEnv(gym.Env):
         reward_effort = -EFFORT_PENALTY * float(np.sum(a.reshape(N_LEGS, 3)[stance_legs] ** 2))
         reward = reward_progress + reward_slip + reward_torque + reward_effort
 
-        s_mu, s_tau = self._safety_factors(stance_legs)
+        s_mu, s_tau = self._safety_factors(loaded)
         at_limit = float(self._peak.max()) >= self.hexapod.params.tau_max * (1 - 1e-6)
         cost = 1.0 if (moved.max() > SLIP_COST or at_limit or s_mu < 1.0) else 0.0
 
@@ -425,14 +431,11 @@ class TwoWallClimbEnv(gym.Env):
         return all(np.all(np.isfinite(v)) for v in values)
 
     def _safety_factors(self, legs: np.ndarray) -> tuple[float, float]:
-        """Measured S_mu over the stance toes (0 when one has no normal force) and S_tau over
-        every servo (the torques actually applied)."""
+        """Measured S_mu over the loaded stance toes ``legs`` (6,) bool (0 when none is loaded) and
+        S_tau over every servo (the torques actually applied); both capped at 1e3."""
         normal = self._contacts.normal_magnitude[legs]
         tangential = np.linalg.norm(self._contacts.friction[legs], axis=1)
-        if np.any(normal <= 1e-9):
-            s_mu = 0.0
-        else:
-            s_mu = float(np.min(self._mu[legs] * normal / np.maximum(tangential, 1e-12)))
+        s_mu = float(np.min(self._mu[legs] * normal / np.maximum(tangential, 1e-12))) if legs.any() else 0.0
         s_mu = min(s_mu, 1e3)
         peak = float(self._peak.max())
         s_tau = min(self.hexapod.params.tau_max / peak, 1e3) if peak > 0 else 1e3
@@ -471,7 +474,8 @@ class TwoWallClimbEnv(gym.Env):
               s_tau: float | None = None, *, reason: str = "", success: bool = False,
               slip: float = 0.0) -> dict:
         if s_mu is None:
-            s_mu, s_tau = self._safety_factors(self._command.in_stance)
+            loaded = self._command.in_stance & (self._contacts.normal_magnitude >= SLIP_LOAD)
+            s_mu, s_tau = self._safety_factors(loaded)
         info = {"reward_progress": terms[0], "reward_slip": terms[1], "reward_torque": terms[2],
                 "reward_effort": terms[3], "cost": cost, "s_mu": s_mu, "s_tau": s_tau,
                 "instant": self._command.instant, "phase": self._command.phase,

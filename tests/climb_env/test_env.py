@@ -1,0 +1,269 @@
+"""Facts about TwoWallClimb-v0: the spaces follow the contract, the expert climbs, zero forces fall."""
+
+import gc
+import os
+
+import gymnasium as gym
+import numpy as np
+import pybullet as pb
+import pytest
+
+import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
+from climb_env.env import NORMAL_FORCE_RANGE, OBS_SIZE, TANGENT_FORCE_MAX, TwoWallClimbEnv
+from planner import scenarios
+
+REWARD_TERMS = ("reward_progress", "reward_slip", "reward_torque", "reward_effort")
+
+
+def run_expert(env, max_steps: int = 100_000) -> dict:
+    """Play the expert to the end; the episode's record."""
+    u = env.unwrapped
+    _, info = env.reset(seed=0)
+    peak, costs, steps, heights = 0.0, 0.0, 0, []
+    terminated = truncated = False
+    while not (terminated or truncated) and steps < max_steps:
+        _, reward, terminated, truncated, info = env.step(u.expert_action())
+        peak = max(peak, float(u.sim.peak_torques.max()))
+        costs += info["cost"]
+        heights.append(u.sim.body_state().position[2])
+        steps += 1
+    return {"info": info, "peak": peak, "costs": costs, "steps": steps, "heights": np.array(heights),
+            "terminated": terminated, "truncated": truncated, "env": u}
+
+
+@pytest.fixture(scope="module")
+def steps_climb():
+    env = gym.make("TwoWallClimb-v0", scenario="steps")
+    record = run_expert(env)
+    yield record
+    env.close()
+
+
+def test_the_expert_climbs_the_steps_to_success(steps_climb):
+    info, u = steps_climb["info"], steps_climb["env"]
+    assert steps_climb["terminated"] and not steps_climb["truncated"]
+    assert info["is_success"], info.get("termination_reason")
+    assert steps_climb["steps"] == u.controller.n_steps
+    # The body reached the plan's goal height (the legs sag it by about a centimetre).
+    assert steps_climb["heights"][-1] == pytest.approx(u.plan.com[-1, 2], abs=0.03)
+    assert steps_climb["heights"][-1] - steps_climb["heights"][0] > 0.5
+
+
+def test_the_expert_neither_slips_nor_saturates_a_servo(steps_climb):
+    u = steps_climb["env"]
+    assert steps_climb["info"]["max_slip"] < 0.010  # loaded stance toes, over the whole climb [m]
+    assert steps_climb["peak"] < 0.8 * u.hexapod.params.tau_max
+    assert steps_climb["costs"] < 0.02 * steps_climb["steps"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["parallel", "obstacle", "angled"])
+def test_the_expert_climbs_every_built_in_scenario(name):
+    env = gym.make("TwoWallClimb-v0", scenario=name)
+    record = run_expert(env)
+    env.close()
+    assert record["info"]["is_success"], record["info"].get("termination_reason")
+    assert record["info"]["max_slip"] < 0.010
+    assert record["peak"] < record["env"].hexapod.params.tau_max
+
+
+def test_zero_forces_make_the_robot_fall():
+    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+    u = env.unwrapped
+    env.reset(seed=0)
+    zero = u.forces_to_action(np.zeros((6, 3)))
+    np.testing.assert_allclose(u.action_to_forces(zero), 0.0, atol=1e-9)
+    start = u.sim.body_state().position[2]
+    for _ in range(200):
+        _, _, terminated, truncated, info = env.step(zero)
+        if terminated or truncated:
+            break
+    drop = start - u.sim.body_state().position[2]
+    env.close()
+    assert terminated and not info["is_success"]
+    assert info["termination_reason"].startswith(("fall", "slip"))
+    assert drop > 0.05
+
+
+def test_gymnasium_check_env_passes():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_stable_baselines3_check_env_passes():
+    from stable_baselines3.common.env_checker import check_env
+
+    env = TwoWallClimbEnv("parallel")
+    check_env(env, warn=True)
+    env.close()
+
+
+def test_spaces_follow_the_contract():
+    env = gym.make("TwoWallClimb-v0", scenario="steps")
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (18,), np.float32)
+    assert env.observation_space.shape == (OBS_SIZE,) and env.observation_space.dtype == np.float32
+    obs, info = env.reset(seed=1)
+    assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+    u = env.unwrapped
+    obs, reward, _, _, info = env.step(u.expert_action())
+    assert reward == pytest.approx(sum(info[k] for k in REWARD_TERMS))
+    assert info["cost"] in (0.0, 1.0) and {"s_mu", "s_tau", "is_success"} <= set(info)
+    command = u._command
+    body = u.sim.body_state()
+    np.testing.assert_allclose(obs[0:3], body.position - command.com, atol=1e-6)
+    np.testing.assert_allclose(obs[12:30], u.sim.joint_states()[0].ravel(), atol=1e-6)
+    np.testing.assert_array_equal(obs[72:78], command.in_stance)
+    assert obs[79:86].sum() == 1.0 and obs[79] == 1.0  # the first phase: unload
+    env.close()
+
+
+def test_actions_map_onto_the_documented_force_ranges():
+    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+    u = env.unwrapped
+    env.reset(seed=0)
+    frames = u._frames
+    top = np.tile([1.0, 1.0, -1.0], 6).astype(np.float32)
+    forces = u.action_to_forces(top)
+    local = np.einsum("lij,lj->li", frames, forces)
+    np.testing.assert_allclose(local[:, 0], NORMAL_FORCE_RANGE[1])
+    np.testing.assert_allclose(local[:, 1], TANGENT_FORCE_MAX)
+    np.testing.assert_allclose(local[:, 2], -TANGENT_FORCE_MAX)
+    # The left wall's normal is +x, the right's -x: a normal push is wall -> robot.
+    assert np.all(forces[:3, 0] > 0) and np.all(forces[3:, 0] < 0)
+    a = env.action_space.sample()
+    np.testing.assert_allclose(u.forces_to_action(u.action_to_forces(a)), a, atol=1e-6)
+    env.close()
+
+
+def test_expert_is_the_force_planner_at_the_measured_stance():
+    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+    u = env.unwrapped
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(u.expert_action())
+    stance = u.measured_stance()
+    result = u.force_planner.solve(stance)
+    assert result.found
+    np.testing.assert_allclose(stance.toes, u.sim.toe_positions())
+    np.testing.assert_array_equal(stance.in_stance, u._command.in_stance)
+    forces = u.action_to_forces(u.expert_action())
+    np.testing.assert_allclose(forces[stance.in_stance], result.forces[stance.in_stance], atol=1e-3)
+    # Equilibrium: the walls carry the robot's weight.
+    assert forces.sum(axis=0)[2] == pytest.approx(u.hexapod.params.weight, rel=1e-3)
+    env.close()
+
+
+def test_nan_action_is_a_clear_error():
+    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+    env.reset(seed=0)
+    action = np.zeros(18, np.float32)
+    action[4] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(action)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(17, np.float32))
+    env.close()
+
+
+def _trajectory(seed: int, steps: int = 40) -> np.ndarray:
+    env = gym.make("TwoWallClimb-v0", scenario="parallel", randomize=True)
+    u = env.unwrapped
+    obs, _ = env.reset(seed=seed)
+    rows = [obs]
+    for _ in range(steps):
+        obs, *_ = env.step(u.expert_action())
+        rows.append(obs)
+    env.close()
+    return np.array(rows)
+
+
+def test_same_seed_gives_the_same_trajectory():
+    first, second, other = _trajectory(3), _trajectory(3), _trajectory(4)
+    np.testing.assert_array_equal(first, second)
+    assert not np.array_equal(first, other)  # the seed draws mu, payload, stiffness and gap
+
+
+def test_randomisation_draws_from_the_ranges():
+    env = gym.make("TwoWallClimb-v0", scenario="parallel",
+                   randomize={"mu": (0.6, 0.7), "payload": (0.5, 0.5), "wall_gap": (0.02, 0.02)})
+    u = env.unwrapped
+    env.reset(seed=0)
+    assert np.all((u._mu >= 0.6) & (u._mu <= 0.7))
+    assert u.sim.total_mass() == pytest.approx(u.hexapod.params.mass + 0.5)
+    assert u.sim.widen == pytest.approx(0.01)
+    # The toes followed the walls: every toe in contact after the reset.
+    assert u.sim.toe_contacts().in_contact.all()
+    env.close()
+    with pytest.raises(ValueError, match="unknown keys"):
+        gym.make("TwoWallClimb-v0", scenario="parallel", randomize={"gravity": (1, 2)})
+
+
+def test_a_custom_terrain_is_planned_when_the_env_is_made():
+    terrain = scenarios.parallel(climb=0.1)
+    env = gym.make("TwoWallClimb-v0", scenario=terrain)
+    assert env.unwrapped.plan.found and env.unwrapped.plan.rounds == 1
+    env.close()
+
+
+def _resident_memory() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="needs /proc to read memory use")
+def test_make_close_cycles_leave_no_client_or_memory_behind():
+    def cycle() -> int:
+        env = gym.make("TwoWallClimb-v0", scenario="parallel")
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+        client = env.unwrapped.sim.client_id
+        env.close()
+        return client
+
+    def connected() -> list[int]:
+        return [c for c in range(64) if pb.isConnected(c)]
+
+    for _ in range(5):
+        cycle()
+    gc.collect()
+    before, open_before = _resident_memory(), connected()
+    clients = [cycle() for _ in range(100)]
+    gc.collect()
+    growth = _resident_memory() - before
+    assert connected() == open_before
+    assert not any(pb.isConnected(c) for c in clients)
+    assert growth < 30e6, f"resident memory grew by {growth / 1e6:.1f} MB over 100 cycles"
+
+
+def test_runs_inside_subproc_vec_env():
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    def make():
+        import gymnasium
+
+        import climb_env  # noqa: F401, F811 -- the subprocess registers the env itself
+
+        return gymnasium.make("TwoWallClimb-v0", scenario="parallel")
+
+    vec = SubprocVecEnv([make, make])
+    try:
+        obs = vec.reset()
+        assert obs.shape == (2, OBS_SIZE)
+        for _ in range(5):
+            actions = np.array(vec.env_method("expert_action"))
+            obs, rewards, dones, infos = vec.step(actions)
+        assert obs.shape == (2, OBS_SIZE) and not dones.any()
+        assert all("cost" in info for info in infos)
+    finally:
+        vec.close()
+
+
+def test_rgb_array_render_gives_an_image():
+    env = gym.make("TwoWallClimb-v0", scenario="parallel", render_mode="rgb_array")
+    env.reset(seed=0)
+    image = env.render()
+    env.close()
+    assert image.shape == (240, 320, 3) and image.dtype == np.uint8 and image.std() > 5
