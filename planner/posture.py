@@ -48,6 +48,8 @@ rotations by CasADi + IPOPT for a fixed region assignment (:mod:`planner.posture
 
 from __future__ import annotations
 
+import functools
+import itertools
 import time
 from dataclasses import dataclass, field
 
@@ -178,11 +180,17 @@ class PosturePlan:
 # --- the start and goal stances -----------------------------------------------------------------
 
 
+@functools.lru_cache(maxsize=4096)
+def _halfspaces(region: ContactRegion) -> tuple[np.ndarray, np.ndarray]:
+    """``region.halfspaces()``, computed once per region (regions are immutable)."""
+    return region.halfspaces()
+
+
 def _closest_point_in_region(region: ContactRegion, point: np.ndarray) -> np.ndarray:
     """The point of the (convex, planar) region closest to ``point`` (3,) [m]."""
     n, d = region.plane()
     projected = point - (n @ point - d) * n
-    a, b = region.halfspaces()
+    a, b = _halfspaces(region)
     if np.all(a @ projected - b <= 1e-12):
         return projected
     best, best_distance = None, np.inf
@@ -392,7 +400,7 @@ class Formulation:
         """Candidate regions of each (round, toe), with the tightest big-M of each of their rows."""
         self.region_rows = []
         for region in self.regions:
-            a, b = region.halfspaces()
+            a, b = _halfspaces(region)
             n, d = region.plane()
             self.region_rows.append((np.vstack([a, n, -n]), np.concatenate([b, [d, -d]])))
         self.candidates: dict[tuple[int, int], list[int]] = {}
@@ -787,7 +795,7 @@ def _region_hull(regions: list[ContactRegion]) -> tuple[np.ndarray, np.ndarray, 
     from scipy.spatial import ConvexHull
 
     if len(regions) == 1:
-        a, b = regions[0].halfspaces()
+        a, b = _halfspaces(regions[0])
         n, d = regions[0].plane()
         return a, b, n[None], np.array([d])
     n, d = regions[0].plane()
@@ -805,9 +813,18 @@ def _region_hull(regions: list[ContactRegion]) -> tuple[np.ndarray, np.ndarray, 
 
 
 class _NodeSolver:
-    """Solves the convex relaxation of a node (each toe in the hull of its allowed regions)."""
+    """Solves the convex relaxation of a node (each toe in the hull of its allowed regions).
+
+    When every (round, toe) has the same number of plane equalities whatever subset of its
+    candidates is allowed (all candidates coplanar, or a single one), each (round, toe) gets a
+    fixed block of hull rows, padded with repeated rows, so every node has the same sparsity:
+    one Clarabel solver is set up once and each node only updates A's values and b, which skips
+    the set-up (~40 % of a node's time on the obstacle MICP). Otherwise each node is set up anew.
+    """
 
     def __init__(self, form: Formulation) -> None:
+        import clarabel
+
         self.form = form
         n = form.n
         self.P = sp.triu(2.0 * form.P).tocsc()
@@ -817,82 +834,188 @@ class _NodeSolver:
         keep = np.concatenate([np.arange(ROUND_SIZE)]
                               + [form.index(j, _RPY) for j in range(2, form.rounds + 1)])
         eye = sp.identity(n, format="csr")[keep]
-        self.fixed_rows = sp.vstack([eye, -eye, form.G]).tocsr()
-        self.fixed_rhs = np.concatenate([form.ub[keep], -form.lb[keep], form.h])
-        k = len(form.socs)
+        steps = _needed_step_rows(form)
+        fixed = sp.vstack([eye, -eye, form.G[steps]]).tocoo()
+        self.fixed = (fixed.row, fixed.col, fixed.data, np.concatenate([form.ub[keep], -form.lb[keep],
+                                                                         form.h[steps]]))
         # SOC blocks (radius; F x + g): s = b - A x with A = [0; -F], b = [radius; g]
         blocks, rhs = [], []
-        for s_index in range(k):
+        for s_index in range(len(form.socs)):
             blocks += [sp.csr_matrix((1, n)), -form.F[3 * s_index:3 * s_index + 3]]
             rhs += [[form.radius], form.g[3 * s_index:3 * s_index + 3]]
-        self.soc_rows = sp.vstack(blocks).tocsr()
-        self.soc_rhs = np.concatenate(rhs)
-        self.n_soc = k
-        self.hulls: dict[frozenset, tuple] = {}
-        self.triplets: dict[tuple, tuple] = {}
-        fixed = self.fixed_rows.tocoo()
-        self.fixed_coo = (fixed.row, fixed.col, fixed.data)
-        soc = self.soc_rows.tocoo()
-        self.soc_coo = (soc.row, soc.col, soc.data)
+        soc = sp.vstack(blocks).tocoo()
+        self.soc = (soc.row, soc.col, soc.data, np.concatenate(rhs))
+        self.n_soc = len(form.socs)
         self.settings = clarabel_settings()
         self.solves = 0
+        self.keys = list(form.candidates)
+        self.blocks: dict[tuple, tuple] = {}   # (key, allowed) -> (eq rows (k,3), eq rhs, ineq, rhs)
+        self.hulls: dict[frozenset, tuple] = {}
+        subsets = {key: [frozenset(c) for size in range(1, len(options) + 1)
+                         for c in itertools.combinations(options, size)]
+                   for key, options in form.candidates.items()}
+        for key, options in subsets.items():
+            for allowed in options:
+                self._block(key, allowed)
+        n_eq = {key: {len(self.blocks[(key, a)][1]) for a in options} for key, options in subsets.items()}
+        self.fixed_structure = all(len(counts) == 1 for counts in n_eq.values())
+        if self.fixed_structure:
+            self.eq_size = {key: counts.pop() for key, counts in n_eq.items()}
+            self.ineq_size = {key: max(len(self.blocks[(key, a)][3]) for a in options)
+                              for key, options in subsets.items()}
+            root = {key: frozenset(options) for key, options in form.candidates.items()}
+            a, b, self.cones = self._assemble(root)
+            self._prepare_updates(a)
+            self.settings.presolve_enable = False   # presolve would change the rows between nodes
+            self.solver = clarabel.DefaultSolver(self.P, form.c, self.A, b, self.cones, self.settings)
+            if not self.solver.is_data_update_allowed():
+                self.fixed_structure = False
+            else:
+                self._prepare_slices(root)
 
-    def hull(self, key: tuple[int, int], allowed: frozenset) -> tuple:
-        """COO triplets (rows, cols, values, rhs) of the hull rows of one (round, toe): equalities
-        first, then inequalities, each with local row numbers."""
-        if allowed not in self.hulls:
-            self.hulls[allowed] = _region_hull([self.form.regions[r] for r in sorted(allowed)])
-        cache_key = (key, allowed)
-        if cache_key not in self.triplets:
+    def _block(self, key: tuple[int, int], allowed: frozenset) -> tuple:
+        if (key, allowed) not in self.blocks:
+            if allowed not in self.hulls:
+                self.hulls[allowed] = _region_hull([self.form.regions[r] for r in sorted(allowed)])
             c, d, e, f = self.hulls[allowed]
-            idx = self.form.toe_index(*key)
-            self.triplets[cache_key] = tuple(
-                (np.repeat(np.arange(len(m)), 3), np.tile(idx, len(m)), m.ravel(), rhs)
-                for m, rhs in ((e, f), (c, d)))
-        return self.triplets[cache_key]
+            self.blocks[(key, allowed)] = (e, f, c, d)
+        return self.blocks[(key, allowed)]
+
+    def _padded(self, key, allowed) -> tuple:
+        e, f, c, d = self._block(key, allowed)
+        pad = self.ineq_size[key] - len(d)
+        if pad:
+            c, d = np.vstack([c, np.repeat(c[-1:], pad, axis=0)]), np.concatenate([d, np.repeat(d[-1], pad)])
+        return e, f, c, d
+
+    def _assemble(self, allowed: dict) -> tuple:
+        """(A as COO triplets, b, cones) of a node; rows: equalities, inequalities, cones."""
+        import clarabel
+
+        form = self.form
+        pieces = [(self._padded(key, allowed[key]) if self.fixed_structure_ready else
+                   self._block(key, allowed[key])) for key in self.keys]
+        rows, cols, vals, rhs = [], [], [], []
+        offset = 0
+
+        def add(matrix, vector, idx):
+            nonlocal offset
+            k = len(vector)
+            rows.append(np.repeat(np.arange(k), 3) + offset)
+            cols.append(np.tile(idx, k))
+            vals.append(matrix.ravel())
+            rhs.append(vector)
+            offset += k
+
+        for key, (e, f, _, _) in zip(self.keys, pieces):
+            add(e, f, form.toe_index(*key))
+        n_eq = offset
+        r, c, v, b = self.fixed
+        rows.append(r + offset)
+        cols.append(c)
+        vals.append(v)
+        rhs.append(b)
+        offset += len(b)
+        for key, (_, _, c_rows, d) in zip(self.keys, pieces):
+            add(c_rows, d, form.toe_index(*key))
+        n_ineq = offset - n_eq
+        r, c, v, b = self.soc
+        rows.append(r + offset)
+        cols.append(c)
+        vals.append(v)
+        rhs.append(b)
+        coo = (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))
+        cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
+            clarabel.SecondOrderConeT(4)] * self.n_soc
+        return coo, np.concatenate(rhs), cones
+
+    @property
+    def fixed_structure_ready(self) -> bool:
+        return getattr(self, "ineq_size", None) is not None
+
+    def _prepare_updates(self, coo) -> None:
+        rows, cols, vals = coo
+        marker = np.arange(1, len(vals) + 1, dtype=float)
+        shape = (int(rows.max()) + 1, self.form.n)
+        # keep explicit zeros: build the CSC from the markers, then map values through them
+        self.A = sp.csc_matrix((marker, (rows, cols)), shape=shape)
+        self.perm = self.A.data.astype(int) - 1
+        self.A.data = vals[self.perm]
+
+    def _prepare_slices(self, root: dict) -> None:
+        """Where each (round, toe)'s hull values and right-hand sides sit in the COO values and b."""
+        (_, _, vals), b, _ = self._assemble(root)
+        self.base_vals, self.base_b = vals, b
+        self.val_slices, self.b_slices = {}, {}
+        eq_offset, eq_rows = 0, sum(self.eq_size.values())
+        ineq_offset = eq_rows + len(self.fixed[3])
+        val_eq, val_ineq = 0, 3 * eq_rows + len(self.fixed[2])
+        for key in self.keys:
+            k = self.eq_size[key]
+            self.val_slices[key] = [slice(val_eq, val_eq + 3 * k)]
+            self.b_slices[key] = [slice(eq_offset, eq_offset + k)]
+            val_eq, eq_offset = val_eq + 3 * k, eq_offset + k
+        for key in self.keys:
+            k = self.ineq_size[key]
+            self.val_slices[key].append(slice(val_ineq, val_ineq + 3 * k))
+            self.b_slices[key].append(slice(ineq_offset, ineq_offset + k))
+            val_ineq, ineq_offset = val_ineq + 3 * k, ineq_offset + k
+        self.flat: dict[tuple, tuple] = {}
+
+    def _update_data(self, allowed: dict) -> tuple[np.ndarray, np.ndarray]:
+        vals, b = self.base_vals.copy(), self.base_b.copy()
+        for key in self.keys:
+            cache_key = (key, allowed[key])
+            if cache_key not in self.flat:
+                e, f, c, d = self._padded(key, allowed[key])
+                self.flat[cache_key] = (e.ravel(), f, c.ravel(), d)
+            e, f, c, d = self.flat[cache_key]
+            (ve, vi), (be, bi) = self.val_slices[key], self.b_slices[key]
+            vals[ve], vals[vi], b[be], b[bi] = e, c, f, d
+        return vals[self.perm], b
 
     def solve(self, allowed: dict[tuple[int, int], frozenset]) -> tuple[float, np.ndarray] | None:
         """(bound, x) of the node's relaxation, or None when it is infeasible."""
         import clarabel
 
         form = self.form
-        parts = [self.hull(key, regions) for key, regions in allowed.items()]
-        rows, cols, vals, rhs = [], [], [], []
-        offset = 0
-        for kind in (0, 1):   # equalities, then inequalities
-            if kind == 1:
-                rows.append(self.fixed_coo[0] + offset)
-                cols.append(self.fixed_coo[1])
-                vals.append(self.fixed_coo[2])
-                rhs.append(self.fixed_rhs)
-                offset += len(self.fixed_rhs)
-            for part in parts:
-                r, c, v, b = part[kind]
-                rows.append(r + offset)
-                cols.append(c)
-                vals.append(v)
-                rhs.append(b)
-                offset += len(b)
-            if kind == 0:
-                n_eq = offset
-        n_ineq = offset - n_eq
-        rows.append(self.soc_coo[0] + offset)
-        cols.append(self.soc_coo[1])
-        vals.append(self.soc_coo[2])
-        rhs.append(self.soc_rhs)
-        b = np.concatenate(rhs)
-        a = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(len(b), form.n))
-        cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
-            clarabel.SecondOrderConeT(4)] * self.n_soc
-        solver = clarabel.DefaultSolver(self.P, form.c, a, b, cones, self.settings)
-        solution = solver.solve()
+        if self.fixed_structure:
+            vals, b = self._update_data(allowed)
+            self.solver.update(A=vals, b=b)
+            solution = self.solver.solve()
+        else:
+            (rows, cols, vals), b, cones = self._assemble(allowed)
+            a = sp.csc_matrix((vals, (rows, cols)), shape=(len(b), form.n))
+            solution = clarabel.DefaultSolver(self.P, form.c, a, b, cones, self.settings).solve()
         self.solves += 1
-        status = str(solution.status)
-        if status not in ("Solved", "AlmostSolved"):
+        if str(solution.status) not in ("Solved", "AlmostSolved"):
             return None
-        x = np.asarray(solution.x)
-        return float(solution.obj_val) + form.const, x
+        return float(solution.obj_val) + form.const, np.asarray(solution.x)
+
+
+def _needed_step_rows(form: Formulation) -> np.ndarray:
+    """Rows of ``form.G`` that can bind: a toe coordinate fixed by the one plane of all its
+    candidate regions in both rounds (a vertical wall's x, say) cannot step."""
+    fixed = {}
+    for (j, leg), options in form.candidates.items():
+        planes = {(tuple(np.round(form.regions[r].normal, 12)), round(form.regions[r].plane()[1], 12))
+                  for r in options}
+        if len(planes) == 1:
+            (normal, d), = planes
+            axis = np.flatnonzero(np.abs(np.array(normal)) > 1 - 1e-12)
+            if axis.size == 1:
+                fixed[(j, leg)] = (int(axis[0]), d)
+    keep = []
+    row = 0
+    for j in range(2, form.rounds + 1):
+        for k in range(ROUND_SIZE):
+            leg, axis = (k - 6) // 3, (k - 6) % 3
+            same = (k >= 6 and (j, leg) in fixed and fixed[(j, leg)] == fixed.get((j - 1, leg))
+                    and fixed[(j, leg)][0] == axis)
+            if not same:
+                keep += [row, row + 1]
+            row += 2
+    return np.array(keep, dtype=int)
 
 
 def clarabel_settings():
@@ -900,9 +1023,12 @@ def clarabel_settings():
 
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    settings.tol_gap_rel = 1e-9
-    settings.tol_gap_abs = 1e-10
-    settings.tol_feas = 1e-9
+    settings.tol_gap_rel = 1e-8
+    settings.tol_gap_abs = 1e-8
+    settings.tol_feas = 1e-8
+    # measured on the obstacle MICP's nodes: without these two a node takes ~8 ms instead of ~6 ms
+    settings.equilibrate_enable = False
+    settings.iterative_refinement_enable = False
     return settings
 
 
@@ -956,17 +1082,39 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     best: list = [np.inf, None, None]   # cost, x, choice
     history: list[tuple[float, float]] = []
 
-    def try_rounding(x: np.ndarray, allowed: dict) -> None:
-        fixed = {}
-        for key, regions in allowed.items():
-            point = x[form.toe_index(*key)]
-            fixed[key] = frozenset([_nearest_region(form, regions, point)])
-        result = solver.solve(fixed)
-        if result is not None and result[0] < best[0]:
-            best[:] = [result[0], result[1], {k: next(iter(v)) for k, v in fixed.items()}]
-            history.append((time.perf_counter() - start, result[0]))
+    keys = list(form.candidates)
+    toe_columns = np.array([form.toe_index(*key) for key in keys])          # (K, 3)
+    region_a = [form.region_rows[r][0] for r in range(len(form.regions))]
+    region_b = [form.region_rows[r][1] for r in range(len(form.regions))]
+
+    def distances(x: np.ndarray) -> np.ndarray:
+        """Largest row violation of every toe for every region, (K, R) [m]."""
+        toes = x[toe_columns]
+        return np.stack([np.maximum((toes @ a.T - b).max(axis=1), 0.0)
+                         for a, b in zip(region_a, region_b)], axis=1)
+
+    def branch_key(x: np.ndarray, allowed: dict):
+        """The (round, toe) whose relaxed toe is farthest from all its allowed regions, or None."""
+        table = distances(x)
+        worst, worst_distance = None, 1e-6
+        for k, key in enumerate(keys):
+            regions = allowed[key]
+            if len(regions) == 1:
+                continue
+            distance = min(table[k, r] for r in regions)
+            if distance > worst_distance:
+                worst, worst_distance = key, distance
+        return worst
+
+    def record(cost: float, x: np.ndarray, allowed: dict) -> None:
+        if cost < best[0]:
+            chosen = {key: _nearest_region(form, regions, x[form.toe_index(*key)])
+                      for key, regions in allowed.items()}
+            best[:] = [cost, x, chosen]
+            history.append((time.perf_counter() - start, cost))
 
     counter = 0
+    seen = {frozenset(root.items())}
     queue = [(-np.inf, counter, root, None)]
     lower_bound = -np.inf
     status = "optimal"
@@ -976,7 +1124,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             break
         bound, _, allowed, x = heapq.heappop(queue)
         lower_bound = bound
-        if best[0] < np.inf and bound >= best[0] - rel_gap * abs(best[0]):
+        if bound >= best[0] - rel_gap * abs(best[0]):   # every node left is as bad: proven
             lower_bound = min(bound, best[0])
             queue.clear()
             break
@@ -987,31 +1135,22 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             node_bound, x = result
             counter += 1
             heapq.heappush(queue, (max(node_bound, bound), counter, allowed, x))
-            if counter == 1 or counter % 8 == 0:
-                try_rounding(x, allowed)
             continue
-        # branch on the (round, toe) farthest from all its allowed regions
-        worst, worst_distance = None, 1e-6
-        for key, regions in allowed.items():
-            if len(regions) == 1:
-                continue
-            point = x[form.toe_index(*key)]
-            distance = min(_distance_to_region(form, r, point) for r in regions)
-            if distance > worst_distance:
-                worst, worst_distance = key, distance
+        worst = branch_key(x, allowed)
         if worst is None:   # every relaxed toe lies in an allowed region: the relaxation is a plan
-            if bound < best[0]:
-                chosen = {key: _nearest_region(form, regions, x[form.toe_index(*key)])
-                          for key, regions in allowed.items()}
-                best[:] = [bound, x, chosen]
-                history.append((time.perf_counter() - start, bound))
+            record(bound, x, allowed)
             continue
         for r in sorted(allowed[worst]):
             child = dict(allowed)
             child[worst] = frozenset([r])
-            if _propagate(form, child, boxes, *worst):
-                counter += 1
-                heapq.heappush(queue, (bound, counter, child, None))
+            if not _propagate(form, child, boxes, *worst):
+                continue
+            signature = frozenset(child.items())
+            if signature in seen:   # the same subproblem, reached by fixing in another order
+                continue
+            seen.add(signature)
+            counter += 1
+            heapq.heappush(queue, (bound, counter, child, None))
     if best[1] is None:
         if status == "time_limit":
             return not_found(form, "time_limit", "the branch-and-bound found no plan within time_limit",

@@ -1,0 +1,110 @@
+"""Benchmark: the posture MICP of the obstacle scenario, 8 rounds, solved to proven optimality.
+
+Side by side, in one run, on the same :class:`planner.posture.Formulation` (same variables, rows,
+cones, big-M values and cost):
+
+(a) the baseline: a plain cvxpy model handed to SCIP (``cp.SCIP``), as one would write it first;
+(b) the same MICP built directly in SCIP through pyscipopt (``solver="scip"``, the default);
+(c) the fast path: our own branch-and-bound with Clarabel at each node (``solver="bnb"``).
+
+For each it prints the time to a plan within 1 % of the optimum and the time to proven
+optimality (relative gap <= 1e-4), set-up included, and their ratios to the baseline. cvxpy
+gives no access to SCIP's incumbents, so the baseline's "within 1 %" is the time SCIP takes to
+*prove* a 1 % gap (a second run with ``limits/gap = 0.01``), an upper bound on when it first held
+such a plan; (b) and (c) record the time each incumbent was found. The optima are compared at
+1e-4 relative. Paper (Gurobi, i7-8750H): 420 ms.
+
+Run: ``python bench/posture_planner.py [--baseline-limit 120] [--repeats 5]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import cvxpy as cp
+import numpy as np
+
+from planner import scenarios
+from planner.posture import PosturePlanner
+
+TARGET = 0.420  # [s], the paper's Gurobi time for this problem
+
+
+def cvxpy_baseline(form, rel_gap: float, time_limit: float) -> tuple[float, float, str]:
+    """(seconds, cost, status) of the plain cvxpy + SCIP formulation of ``form``."""
+    start = time.perf_counter()
+    x = cp.Variable(form.n)
+    constraints = [x >= form.lb, x <= form.ub, form.G @ x <= form.h]
+    for s_index in range(len(form.socs)):
+        rows = slice(3 * s_index, 3 * s_index + 3)
+        constraints.append(cp.norm(form.F[rows] @ x + form.g[rows]) <= form.radius)
+    for (j, leg), options in form.candidates.items():
+        p = x[form.toe_index(j, leg)]
+        if len(options) == 1:
+            a, b = form.region_rows[options[0]]
+            constraints.append(a @ p <= b)
+            continue
+        h = cp.Variable(len(options), boolean=True)
+        constraints.append(cp.sum(h) == 1)
+        for k, r in enumerate(options):
+            a, b = form.region_rows[r]
+            constraints.append(a @ p <= b + form.big_m[(j, leg, r)] * (1 - h[k]))
+    cost = cp.sum(cp.multiply(form.w, cp.square(form.S @ x + form.e)))
+    problem = cp.Problem(cp.Minimize(cost), constraints)
+    problem.solve(solver=cp.SCIP, scip_params={"limits/gap": rel_gap, "limits/time": time_limit})
+    elapsed = time.perf_counter() - start
+    value = form.cost_of(np.asarray(x.value)) if x.value is not None else float("nan")
+    return elapsed, value, problem.status
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline-limit", type=float, default=120.0,
+                        help="time limit of each baseline solve [s]; a capped run prints '>='")
+    parser.add_argument("--repeats", type=int, default=5, help="runs of (b) and (c); the median is printed")
+    parser.add_argument("--rounds", type=int, default=8)
+    args = parser.parse_args()
+
+    terrain = scenarios.obstacle()
+    planner = PosturePlanner()
+    form = planner.formulation(terrain, args.rounds)
+    print(f"obstacle scenario, {args.rounds} rounds: {form.n} continuous, {form.n_binary} binary, "
+          f"{form.n_constraints} constraints ({len(form.socs)} cones)")
+
+    rows = []
+    t_opt, cost_opt, status = cvxpy_baseline(form, 1e-4, args.baseline_limit)
+    t_1pc, _, status_1pc = cvxpy_baseline(form, 1e-2, args.baseline_limit)
+    print(f"baseline statuses (cvxpy): gap 1e-4 run {status!r}, gap 1e-2 run {status_1pc!r}")
+    rows.append(("(a) cvxpy + SCIP (baseline)", t_1pc, t_opt, cost_opt,
+                 max(t_opt, t_1pc) >= args.baseline_limit))
+
+    for label, solver in (("(b) pyscipopt SCIP, direct", "scip"), ("(c) own B&B + Clarabel", "bnb")):
+        plans = [planner.plan(terrain, args.rounds, solver=solver, time_limit=args.baseline_limit)
+                 for _ in range(args.repeats if solver == "bnb" else 1)]
+        proven = all(p.status == "optimal" for p in plans)
+        rows.append((label, statistics.median(p.time_to_first for p in plans),
+                     statistics.median(p.solve_time for p in plans), plans[0].cost, not proven))
+
+    base_first, base_opt = rows[0][1], rows[0][2]
+    print(f"\n{'':30s} {'to within 1 %':>14s} {'to optimality':>14s} {'ratio (1 %)':>12s} "
+          f"{'ratio (opt)':>12s} {'cost':>12s}")
+    for label, first, optimal, cost, capped in rows:
+        mark = ">=" if capped else "  "
+        print(f"{label:30s} {mark}{first * 1e3:10.0f} ms {mark}{optimal * 1e3:10.0f} ms "
+              f"{first / base_first:12.4f} {optimal / base_opt:12.4f} {cost:12.6f}")
+    print("(a)'s 'within 1 %' is the time to prove a 1 % gap; (b), (c) record when the incumbent came")
+    reference = rows[1][3]
+    for label, _, _, cost, _ in rows:
+        difference = abs(cost - reference) / abs(reference)
+        print(f"{label:30s} optimum {cost:.7f}, relative difference to (b) {difference:.1e}"
+              f" {'(agrees at 1e-4)' if difference <= 1e-4 else '(DIFFERS at 1e-4)'}")
+    fast_first, fast_opt = rows[2][1], rows[2][2]
+    print(f"\ntarget <= {TARGET * 1e3:.0f} ms (paper, Gurobi): fast path {fast_first * 1e3:.0f} ms to 1 %, "
+          f"{fast_opt * 1e3:.0f} ms to proven optimality: "
+          f"{'met' if max(fast_first, fast_opt) <= TARGET else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
