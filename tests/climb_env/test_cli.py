@@ -1,0 +1,24 @@
+"""The command line: compare-plan agrees with the plan, demo writes a GIF."""
+
+import pytest
+
+from climb_env.__main__ import main
+
+
+def test_compare_plan_finds_the_simulated_forces_near_the_planned_ones(tmp_path, capsys):
+    plot = tmp_path / "compare.png"
+    assert main(["compare-plan", "--scenario", "parallel", "--plot", str(plot)]) == 0
+    out = capsys.readouterr().out
+    assert "success" in out and plot.stat().st_size > 10_000
+    median = float(out.split("median relative error ")[1].split(" %")[0])
+    assert median < 15.0  # the stiffness model realises the planned normal forces within ~10 %
+
+
+@pytest.mark.slow
+def test_demo_writes_a_gif(tmp_path):
+    from PIL import Image
+
+    video = tmp_path / "out.gif"
+    assert main(["demo", "--scenario", "parallel", "--video", str(video), "--every", "60"]) == 0
+    with Image.open(video) as gif:
+        assert gif.n_frames > 10 and gif.size == (320, 240)

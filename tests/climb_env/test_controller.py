@@ -1,0 +1,103 @@
+"""Facts about the gait controller: the schedule covers the plan, the swing toe clears the walls,
+forces blend between balanced sets, and zero forces give the IK of the planned toes."""
+
+import numpy as np
+import pytest
+
+from climb_env.controller import PHASES, SWING_PHASES, GaitController, GaitTiming
+from climb_env.plan_store import shipped_plan
+from climb_env.sim import wall_offsets
+from planner.robot import Hexapod
+
+
+@pytest.fixture(scope="module")
+def controller():
+    plan = shipped_plan("steps")
+    return GaitController(plan, Hexapod(plan.params), 1.0 / 30.0)
+
+
+def test_schedule_visits_every_instant_in_order(controller):
+    plan = controller.plan
+    instants = [controller.command(s).instant for s in range(controller.n_steps)]
+    assert instants[0] == 0 and instants[-1] == plan.n_instants - 1
+    assert np.all(np.diff(instants) >= 0) and set(instants) == set(range(plan.n_instants))
+    phases = {controller.command(s).phase for s in range(controller.n_steps)}
+    assert phases == set(PHASES)
+    assert controller.command(controller.n_steps - 1).progress == pytest.approx(1.0)
+
+
+def test_pushes_end_at_the_planned_body_pose(controller):
+    plan = controller.plan
+    for k in np.flatnonzero(np.array(plan.instant_kind) == "push")[:6]:
+        last = controller.instant_start(k) + controller.segments[
+            next(i for i, s in enumerate(controller.segments) if s.instant == k)].steps - 1
+        np.testing.assert_allclose(controller.command(last).com, plan.instant_com[k], atol=1e-12)
+
+
+def test_swing_toe_stays_off_the_walls_and_lands_on_its_foothold(controller):
+    """The swinging toe sphere never enters a simulated solid (the terrain's boxes, contact faces a
+    toe radius behind the regions), moves at the clearance and lands on the planned foothold."""
+    plan, clearance = controller.plan, controller.timing.clearance
+    radius = plan.params.toe_radius
+    boxes = [(box, box.center + offset) for box, offset in
+             zip(plan.terrain.boxes, wall_offsets(plan.terrain, radius))]
+    for step in range(controller.n_steps):
+        command = controller.command(step)
+        if command.phase not in SWING_PHASES:
+            continue
+        k, leg = command.instant, command.swing_leg
+        toe = command.toes[leg]
+        for box, centre in boxes:
+            local = np.abs(box.rotation().T @ (toe - centre)) - box.half_extents
+            outside = np.linalg.norm(np.maximum(local, 0.0)) if np.any(local > 0) else -np.min(-local)
+            assert outside >= radius - 1e-9, f"step {step}: toe {leg} inside {box.name!r}"
+        if command.phase == "move":
+            height = min(plan.normals[k, leg] @ (toe - plan.instant_toes[k, leg]),
+                         plan.normals[k + 1, leg] @ (toe - plan.instant_toes[k + 1, leg]))
+            assert height >= clearance - 1e-9
+        if command.phase == "approach" and command.phase_fraction == 1.0:
+            np.testing.assert_allclose(toe, plan.instant_toes[k + 1, leg], atol=1e-12)
+
+
+def test_zero_forces_give_the_ik_of_the_planned_toes(controller):
+    hexapod = controller.hexapod
+    for step in (0, 40, 400, controller.n_steps - 1):
+        command = controller.command(step)
+        targets = controller.targets_for(step, np.zeros((6, 3)))
+        for leg in range(6):
+            toe = hexapod.forward_kinematics(leg, targets[leg], command.rotation_body_to_world) + command.com
+            np.testing.assert_allclose(toe, command.toes[leg], atol=1e-9)
+
+
+def test_targets_are_the_stiffness_model(controller):
+    """q_des = q - k^-1 J^T f: the servo torque at the planned pose, kp (q_des - q), is -J^T f."""
+    hexapod, step = controller.hexapod, 400
+    command = controller.command(step)
+    forces = np.random.default_rng(0).normal(size=(6, 3)) * 20
+    q = controller.targets_for(step, np.zeros((6, 3)))
+    torque = np.asarray(hexapod.params.joint_stiffness) * (controller.targets_for(step, forces) - q)
+    expected = -np.einsum("lji,lj->li", hexapod.jacobians(q, command.rotation_body_to_world), forces)
+    np.testing.assert_allclose(torque, expected, atol=1e-9)
+
+
+def test_unload_blends_the_swing_leg_to_zero_and_keeps_the_sum(controller):
+    plan = controller.plan
+    before = plan.forces[0].copy()
+    before[0] = [40.0, 0.0, 20.0]
+    before[5] = [-40.0, 0.0, 20.0]
+    after = plan.forces[0]
+    unload = controller.segments[0]
+    controller.reset(before)
+    sums = []
+    for step in range(unload.start, unload.start + unload.steps):
+        controller.joint_targets(step, after)
+        sums.append(controller._last_forces.sum(axis=0))
+    np.testing.assert_allclose(controller._last_forces, after, atol=1e-12)  # swing leg at zero
+    # A blend of two sets is between their sums at every step (balanced sets stay balanced).
+    low, high = np.minimum(before.sum(0), after.sum(0)), np.maximum(before.sum(0), after.sum(0))
+    assert all(np.all(s >= low - 1e-9) and np.all(s <= high + 1e-9) for s in sums)
+
+
+def test_bad_timing_is_refused():
+    with pytest.raises(ValueError, match="unload"):
+        GaitTiming(unload=0.0)

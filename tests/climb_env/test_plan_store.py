@@ -1,0 +1,55 @@
+"""The shipped plans still match the planner: same terrain, and the force stage reproduces them."""
+
+import numpy as np
+import pytest
+
+from climb_env.plan_store import default_rounds, plan_path, shipped_plan
+from planner import ForcePlanner, scenarios
+from planner.climb import ClimbPlan
+from planner.gait import gait_instants
+from planner.robot import Hexapod, HexapodParams
+
+
+@pytest.mark.parametrize("name", sorted(scenarios.BUILT_IN))
+def test_shipped_plan_is_of_the_built_in_terrain_and_robot(name):
+    plan = ClimbPlan.load(plan_path(name))
+    assert plan.found, plan.reason
+    assert plan.terrain.to_dict() == scenarios.by_name(name).to_dict()
+    assert plan.params == HexapodParams()
+    assert plan.rounds == default_rounds(plan.terrain)
+    np.testing.assert_allclose(plan.com[0], plan.terrain.start_com, atol=1e-6)
+    # The goal is a cost of the posture planner, not a constraint: the plan climbs most of the way.
+    climb = plan.terrain.goal_com[2] - plan.terrain.start_com[2]
+    assert plan.com[-1, 2] - plan.com[0, 2] > 0.8 * climb
+
+
+@pytest.mark.parametrize("name", sorted(scenarios.BUILT_IN))
+def test_force_stage_reproduces_the_shipped_plan(name):
+    """The gait instants of the stored postures, and the force planner at each of them, give the
+    stored instants, joint angles and forces back (a planner change that alters them fails here:
+    run ``python -m climb_env make-plans``)."""
+    plan = shipped_plan(name)
+    hexapod = Hexapod(plan.params)
+    instants = gait_instants(plan.com, plan.rpy, plan.toes, plan.regions, plan.interleaved)
+    assert [i.kind for i in instants] == list(plan.instant_kind)
+    planner = ForcePlanner(hexapod, s_mu=plan.s_mu_target, normal_weight=plan.stats["normal_weight"],
+                           min_s_tau=plan.stats["min_s_tau"])
+    weight = plan.params.weight
+    for k, instant in enumerate(instants):
+        np.testing.assert_allclose(instant.toes, plan.instant_toes[k], atol=1e-12)
+        stance = instant.stance(hexapod, plan.terrain)
+        np.testing.assert_allclose(stance.joint_angles, plan.joint_angles[k], atol=1e-9)
+        result = planner.solve(stance)
+        assert result.found, f"instant {k}: {result.reason}"
+        np.testing.assert_allclose(result.forces, plan.forces[k], atol=1e-4 * weight)
+        np.testing.assert_allclose(result.joint_targets, plan.joint_targets[k], atol=1e-5)
+
+
+def test_default_rounds_cover_the_climb_at_the_step_bounds():
+    assert default_rounds(scenarios.steps()) == 6  # 0.6 m at 0.1 m per round
+    assert default_rounds(scenarios.parallel(climb=0.1)) == 1
+
+
+def test_unknown_scenario_is_refused():
+    with pytest.raises(ValueError, match="unknown scenario"):
+        shipped_plan("ladder")
