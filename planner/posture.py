@@ -39,11 +39,16 @@ and the shifting costs ``J_COM = dcom^T W_COM dcom``, ``J_ROT = drpy^T W_ROT drp
 also charge the last step, so that the last round does not jump). Weights are in
 :class:`PostureWeights`.
 
-Solvers: ``solver="scip"`` (default) builds the MICP directly in SCIP through pyscipopt;
-``solver="bnb"`` runs this module's own branch-and-bound over region assignments with Clarabel
-solving each node (:mod:`planner.posture_bnb`), the fast path; ``solver="gurobi"`` uses gurobipy
-when asked for and a full licence is present. ``method="nlp"`` re-solves the postures with exact
-rotations by CasADi + IPOPT for a fixed region assignment (:mod:`planner.posture_nlp`).
+Solvers: ``solver="scip"`` (default) builds the MICP directly in SCIP through pyscipopt (one
+epigraph variable per squared cost term, which SCIP's outer approximation needs);
+``solver="bnb"`` is this module's own branch-and-bound over region assignments with Clarabel
+solving each node's convex relaxation (:func:`solve_bnb`), the fast path (obstacle, 8 rounds:
+proven optimal in ~0.3-0.4 s against ~8-12 s for SCIP); ``solver="gurobi"`` uses gurobipy only
+when asked for, and raises :class:`SolverUnavailableError` without a licence that holds the
+problem. ``method="nlp"`` re-solves the postures with exact rotations by CasADi + IPOPT for a fixed
+region assignment (:mod:`planner.posture_nlp`). When the problem is mirror-symmetric (x -> -x,
+left <-> right legs, see :meth:`Formulation.is_mirror_symmetric`) both MICP solvers add the valid
+symmetry-breaking row ``sum_j pitch[j] >= 0``.
 """
 
 from __future__ import annotations
@@ -422,6 +427,33 @@ class Formulation:
                     self.big_m[(j, leg, r)] = np.maximum(row_max, 0.0)
                 self.candidates[(j, leg)] = options
 
+    def is_mirror_symmetric(self, tol: float = 1e-9) -> bool:
+        """Whether mirroring x -> -x (and left legs <-> right legs) maps the problem onto itself.
+
+        Then, for any plan, its mirror image (roll kept, pitch and yaw negated) is a plan of the
+        same cost, so ``sum_j pitch[j] >= 0`` keeps an optimum (it holds for the plan or for its
+        mirror): a symmetry-breaking row for the branch-and-bound.
+        """
+        flip = np.array([-1.0, 1.0, 1.0])
+        t = self.terrain
+        if abs(t.start_com[0]) > tol or abs(t.goal_com[0]) > tol or np.any(np.abs(t.goal_rpy[1:]) > tol):
+            return False
+        centers = self.centers
+        mirror_leg = {0: 3, 1: 4, 2: 5, 3: 0, 4: 1, 5: 2}
+        if any(np.max(np.abs(centers[mirror_leg[i]] - flip * centers[i])) > tol for i in range(N_LEGS)):
+            return False
+        for toes in (self.start_toes, self.goal_toes):
+            if np.max(np.abs(toes[[mirror_leg[i] for i in range(N_LEGS)]] - toes * flip)) > tol:
+                return False
+        for region in self.regions:
+            mirrored = region.vertices * flip
+            match = [r for r in self.regions if r.wall != region.wall and len(r.vertices) == len(mirrored)
+                     and abs(r.mu - region.mu) <= tol
+                     and all(np.min(np.linalg.norm(r.vertices - v, axis=1)) <= tol for v in mirrored)]
+            if not match:
+                return False
+        return True
+
     @property
     def n_binary(self) -> int:
         return sum(len(c) for c in self.candidates.values() if len(c) > 1)
@@ -655,6 +687,8 @@ def solve_scip(form: Formulation, rel_gap: float, time_limit: float, warm_start:
         term = model.addVar(f"t{k}", lb=0.0)
         model.addCons(form.w[k] * residual * residual <= term)
         terms.append(term)
+    if form.is_mirror_symmetric():   # keeps one of each mirrored pair of plans (see the Formulation)
+        model.addCons(quicksum(x[form.index(j, _RPY)[1]] for j in range(1, form.rounds + 1)) >= 0)
     model.setObjective(quicksum(terms), "minimize")
     epigraph = terms
     model.setParam("limits/gap", rel_gap)
@@ -835,16 +869,19 @@ class _NodeSolver:
                               + [form.index(j, _RPY) for j in range(2, form.rounds + 1)])
         eye = sp.identity(n, format="csr")[keep]
         steps = _needed_step_rows(form)
-        fixed = sp.vstack([eye, -eye, form.G[steps]]).tocoo()
-        self.fixed = (fixed.row, fixed.col, fixed.data, np.concatenate([form.ub[keep], -form.lb[keep],
-                                                                         form.h[steps]]))
+        rows, rhs = [eye, -eye, form.G[steps]], [form.ub[keep], -form.lb[keep], form.h[steps]]
+        if form.is_mirror_symmetric():   # -sum_j pitch[j] <= 0, see Formulation.is_mirror_symmetric
+            pitch = [form.index(j, _RPY)[1] for j in range(1, form.rounds + 1)]
+            rows.append(sp.csr_matrix((-np.ones(len(pitch)), ([0] * len(pitch), pitch)), shape=(1, n)))
+            rhs.append(np.zeros(1))
+        fixed = sp.vstack(rows).tocoo()
+        self.fixed = (fixed.row, fixed.col, fixed.data, np.concatenate(rhs))
         # SOC blocks (radius; F x + g): s = b - A x with A = [0; -F], b = [radius; g]
-        blocks, rhs = [], []
-        for s_index in range(len(form.socs)):
-            blocks += [sp.csr_matrix((1, n)), -form.F[3 * s_index:3 * s_index + 3]]
-            rhs += [[form.radius], form.g[3 * s_index:3 * s_index + 3]]
-        soc = sp.vstack(blocks).tocoo()
-        self.soc = (soc.row, soc.col, soc.data, np.concatenate(rhs))
+        f = form.F.tocoo()
+        soc_rhs = np.zeros(4 * len(form.socs))
+        soc_rhs[0::4] = form.radius
+        soc_rhs[(np.arange(len(form.g)) // 3) * 4 + 1 + np.arange(len(form.g)) % 3] = form.g
+        self.soc = ((f.row // 3) * 4 + 1 + f.row % 3, f.col, -f.data, soc_rhs)
         self.n_soc = len(form.socs)
         self.settings = clarabel_settings()
         self.solves = 0
@@ -859,6 +896,7 @@ class _NodeSolver:
                 self._block(key, allowed)
         n_eq = {key: {len(self.blocks[(key, a)][1]) for a in options} for key, options in subsets.items()}
         self.fixed_structure = all(len(counts) == 1 for counts in n_eq.values())
+        self.ineq_size: dict | None = None
         if self.fixed_structure:
             self.eq_size = {key: counts.pop() for key, counts in n_eq.items()}
             self.ineq_size = {key: max(len(self.blocks[(key, a)][3]) for a in options)
@@ -893,8 +931,9 @@ class _NodeSolver:
         import clarabel
 
         form = self.form
-        pieces = [(self._padded(key, allowed[key]) if self.fixed_structure_ready else
-                   self._block(key, allowed[key])) for key in self.keys]
+        padded = self.ineq_size is not None
+        pieces = [self._padded(key, allowed[key]) if padded else self._block(key, allowed[key])
+                  for key in self.keys]
         rows, cols, vals, rhs = [], [], [], []
         offset = 0
 
@@ -928,10 +967,6 @@ class _NodeSolver:
         cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
             clarabel.SecondOrderConeT(4)] * self.n_soc
         return coo, np.concatenate(rhs), cones
-
-    @property
-    def fixed_structure_ready(self) -> bool:
-        return getattr(self, "ineq_size", None) is not None
 
     def _prepare_updates(self, coo) -> None:
         rows, cols, vals = coo
@@ -1068,8 +1103,13 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     and are only solved when taken (lazily), so children pruned by a better plan cost nothing.
     Branching splits the (round, toe) whose relaxed toe is farthest from every allowed region into
     single regions; fixing a region removes, in the toe's other rounds, the regions it cannot reach
-    within the step bounds. Each relaxation is rounded (each toe to its nearest allowed region) to
-    find plans. Proven: the search stops when the best bound is within ``rel_gap`` of the plan.
+    within the step bounds; a subproblem reached again by fixing in another order is skipped. A
+    plan is found when a node's relaxed toes all lie in allowed regions (its relaxation is then
+    exact). Proven: the search stops when the best open bound is within ``rel_gap`` of the plan.
+
+    What it costs on the obstacle scenario, 8 rounds (96 binaries): 42 node solves of ~5 ms each.
+    Because the search is best-first, the first plan within 1 % comes near the end of the search
+    (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
     """
     import heapq
 

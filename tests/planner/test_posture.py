@@ -191,3 +191,27 @@ def test_obstacle_eight_rounds_bnb_matches_scip_and_turns_the_body():
     assert np.max(np.abs(bnb.rpy)) > np.deg2rad(2.0)
     used = {name for row in bnb.regions for name in row}
     assert {"left middle", "right middle", "left upper", "right upper"} <= used
+
+
+def test_the_mirror_image_of_a_plan_is_a_plan_of_the_same_cost():
+    """The fact behind the symmetry-breaking row sum_j pitch[j] >= 0 of mirror-symmetric terrains."""
+    terrain = _moved(scenarios.obstacle(), 0.6, 0.3)
+    planner = PosturePlanner()
+    form = planner.formulation(terrain, 3)
+    assert form.is_mirror_symmetric()
+    plan = planner.plan(terrain, 3, solver="bnb")
+    flip, swap = np.array([-1.0, 1.0, 1.0]), [3, 4, 5, 0, 1, 2]
+    mirrored_com, mirrored_rpy = plan.com * flip, plan.rpy * np.array([1.0, -1.0, -1.0])
+    mirrored_toes = plan.toes[:, swap] * flip
+    x = np.concatenate([np.concatenate([mirrored_com[j], mirrored_rpy[j], mirrored_toes[j].ravel()])
+                        for j in range(1, 4)])
+    assert form.cost_of(x) == pytest.approx(plan.cost, rel=1e-9)
+    from dataclasses import replace
+
+    names = tuple(tuple(row[k].replace("left", "L").replace("right", "left").replace("L", "right")
+                        for k in swap) for row in plan.regions)
+    mirror = replace(plan, com=mirrored_com, rpy=mirrored_rpy, toes=mirrored_toes, regions=names)
+    _check_plan(terrain, mirror, planner)
+    shifted = Terrain(terrain.name, terrain.regions, terrain.boxes, terrain.start_com + [0.01, 0, 0],
+                      terrain.goal_com + [0.01, 0, 0])
+    assert not planner.formulation(shifted, 3).is_mirror_symmetric()
