@@ -7,8 +7,13 @@ cones, big-M values and cost):
 (b) the same MICP built directly in SCIP through pyscipopt (``solver="scip"``, the default);
 (c) the fast path: our own branch-and-bound with Clarabel at each node (``solver="bnb"``).
 
+(b) and (c) add the symmetry-breaking row ``sum_j pitch[j] >= 0``, valid because the obstacle
+scenario is mirror-symmetric (it keeps one of each mirrored pair of optima, so the optimal cost
+is unchanged); (a) is the plain model without it.
+
 For each it prints the time to a plan within 1 % of the optimum and the time to proven
-optimality (relative gap <= 1e-4), set-up included, and their ratios to the baseline. cvxpy
+optimality (relative gap <= 1e-4), set-up included, and their ratios to the baseline. The
+machine is shared: the load average is printed, and (c)'s CPU time beside its wall time. cvxpy
 gives no access to SCIP's incumbents, so the baseline's "within 1 %" is the time SCIP takes to
 *prove* a 1 % gap (a second run with ``limits/gap = 0.01``), an upper bound on when it first held
 such a plan; (b) and (c) record the time each incumbent was found. The optima are compared at
@@ -20,6 +25,7 @@ Run: ``python bench/posture_planner.py [--baseline-limit 120] [--repeats 5]``
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -67,6 +73,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=8)
     args = parser.parse_args()
 
+    print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     terrain = scenarios.obstacle()
     planner = PosturePlanner()
     form = planner.formulation(terrain, args.rounds)
@@ -80,12 +87,20 @@ def main() -> None:
     rows.append(("(a) cvxpy + SCIP (baseline)", t_1pc, t_opt, cost_opt,
                  max(t_opt, t_1pc) >= args.baseline_limit))
 
+    cpu = {}
     for label, solver in (("(b) pyscipopt SCIP, direct", "scip"), ("(c) own B&B + Clarabel", "bnb")):
-        plans = [planner.plan(terrain, args.rounds, solver=solver, time_limit=args.baseline_limit)
-                 for _ in range(args.repeats if solver == "bnb" else 1)]
+        plans, cpu[solver] = [], []
+        for _ in range(args.repeats if solver == "bnb" else 1):
+            cpu_start = time.process_time()
+            plans.append(planner.plan(terrain, args.rounds, solver=solver, time_limit=args.baseline_limit))
+            cpu[solver].append(time.process_time() - cpu_start)
         proven = all(p.status == "optimal" for p in plans)
         rows.append((label, statistics.median(p.time_to_first for p in plans),
                      statistics.median(p.solve_time for p in plans), plans[0].cost, not proven))
+        if solver == "bnb":
+            times = ", ".join(f"{p.solve_time * 1e3:.0f}" for p in plans)
+            print(f"(c) wall times of the {len(plans)} runs [ms], the first cold (imports): {times}")
+            print(f"(c) CPU time of this process, median [ms]: {statistics.median(cpu[solver]) * 1e3:.0f}")
 
     base_first, base_opt = rows[0][1], rows[0][2]
     print(f"\n{'':30s} {'to within 1 %':>14s} {'to optimality':>14s} {'ratio (1 %)':>12s} "

@@ -215,3 +215,26 @@ def test_the_mirror_image_of_a_plan_is_a_plan_of_the_same_cost():
     shifted = Terrain(terrain.name, terrain.regions, terrain.boxes, terrain.start_com + [0.01, 0, 0],
                       terrain.goal_com + [0.01, 0, 0])
     assert not planner.formulation(shifted, 3).is_mirror_symmetric()
+
+
+def test_interleaved_gait_keeps_each_toe_in_reach_of_the_next_body_too():
+    terrain = _moved(scenarios.parallel(), 0.5, 0.3)
+    planner = PosturePlanner(interleaved=True)
+    plan = planner.plan(terrain, 3)
+    _check_plan(terrain, plan, planner)
+    params = planner.params
+    for j in range(1, plan.rounds):
+        hips = plan.com[j + 1] + params.workspace_centers() @ linearized_rotation(plan.rpy[j + 1]).T
+        assert np.all(np.linalg.norm(plan.toes[j] - hips, axis=1) <= params.workspace_radius + TOL)
+    assert plan.cost >= PosturePlanner().plan(terrain, 3).cost - 1e-9   # a tighter problem
+
+
+@pytest.mark.parametrize("solver", ["bnb", "scip"])
+def test_a_time_limit_returns_the_best_plan_so_far_or_says_none_was_found(solver):
+    terrain = scenarios.steps()
+    plan = PosturePlanner().plan(terrain, 6, solver=solver, time_limit=0.3)
+    assert plan.solve_time < 5.0
+    if plan.found:
+        assert plan.status == "feasible" and plan.gap > 1e-4 and "gap" in plan.reason
+    else:
+        assert plan.status == "time_limit" and "time_limit" in plan.reason
