@@ -1,7 +1,10 @@
-"""Cost of one control step of the simulator against the bare ``stepSimulation`` calls it contains.
+"""Cost of one control step of the simulator and of one ``TwoWallClimb-v0`` step against the bare
+``stepSimulation`` calls they contain.
 
-Issue 4's target: a control step costs at most 1.3x its ``substeps`` bare ``stepSimulation`` calls
-(~1,000 steps/s at 8 substeps of 1/240 s on one core), without rendering.
+Issue 4's target: an environment step costs at most 1.3x its ``substeps`` bare ``stepSimulation``
+calls (~1,000 steps/s at 8 substeps of 1/240 s on one core), without rendering.
+
+Part 1, the simulator alone:
 
 Every sample starts from the same saved state (the robot braced between the parallel walls with
 the force planner's servo targets, the preload built up), so the physics each variant pays for
@@ -10,7 +13,14 @@ is the same: six loaded toe contacts.
 (untimed) before each, so that the robot stays on the walls as it does under the PD loop. The
 variants are timed round-robin, so a load change on the machine hits them alike.
 
-    python bench/env_step.py [--samples 300] [--substeps 8]
+Part 2, the environment: the expert climbs the steps scenario for ``--env-steps`` steps (after one
+untimed pass that fills the controller's per-step kinematics cache, as every episode after the
+first finds it). Each ``env.step`` is timed whole, and ``pybullet.stepSimulation`` is wrapped to
+time the bare physics calls inside that same step, so "x bare" compares like with like: the same
+contacts, the same robot state. ``expert_action`` (a force-planner solve at the measured stance)
+is timed separately and reported on its own and together with the step.
+
+    python bench/env_step.py [--samples 300] [--substeps 8] [--env-steps 1500]
 """
 
 from __future__ import annotations
@@ -43,6 +53,7 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=300, help="timed control steps per variant")
     parser.add_argument("--substeps", type=int, default=8, help="physics substeps per control step")
+    parser.add_argument("--env-steps", type=int, default=1500, help="timed environment steps (part 2)")
     args = parser.parse_args()
 
     hexapod = Hexapod()
@@ -109,6 +120,57 @@ def main() -> None:
         median = np.median(samples)
         print(f"{name:44s} {1e3 * median:8.3f} {1 / median:8.0f} {median / bare_time:7.2f}")
     print("target: control step <= 1.30 x bare")
+    print()
+    bench_env(args.env_steps, args.substeps)
+
+
+def bench_env(n_steps: int, substeps: int) -> None:
+    """Part 2 of the module docstring."""
+    from climb_env.env import TwoWallClimbEnv
+
+    bare_time = [0.0]
+    original = pb.stepSimulation
+
+    def timed_step_simulation(*args, **kwargs):
+        start = time.perf_counter()
+        result = original(*args, **kwargs)
+        bare_time[0] += time.perf_counter() - start
+        return result
+
+    env = TwoWallClimbEnv("steps", substeps=substeps, control_hz=240.0 / substeps)
+    env.reset(seed=0)
+    n_steps = min(n_steps, env.controller.n_steps - 1)
+    for _ in range(n_steps):  # untimed: fills the controller's kinematics cache
+        env.step(env.expert_action())
+    env.reset(seed=0)
+    step_times, bare_times, expert_times = [], [], []
+    pb.stepSimulation = timed_step_simulation
+    try:
+        for _ in range(n_steps):
+            start = time.perf_counter()
+            action = env.expert_action()
+            expert_times.append(time.perf_counter() - start)
+            bare_time[0] = 0.0
+            start = time.perf_counter()
+            _, _, terminated, truncated, _ = env.step(action)
+            step_times.append(time.perf_counter() - start)
+            bare_times.append(bare_time[0])
+            if terminated or truncated:
+                break
+    finally:
+        pb.stepSimulation = original
+    env.close()
+    step, bare, expert = (np.median(t) for t in (step_times, bare_times, expert_times))
+    print(f"TwoWallClimb-v0 'steps', expert actions, {len(step_times)} steps, {substeps} substeps "
+          f"(median per step)")
+    print(f"{'variant':44s} {'ms/step':>8s} {'steps/s':>8s} {'x bare':>7s}")
+    rows = ((f"bare stepSimulation x{substeps} inside env.step", bare),
+            ("env.step (PD, contacts, observation, reward)", step),
+            ("expert_action (force SOCP at measured stance)", expert),
+            ("env.step + expert_action", step + expert))
+    for name, median in rows:
+        print(f"{name:44s} {1e3 * median:8.3f} {1 / median:8.0f} {median / bare:7.2f}")
+    print("target: env.step <= 1.30 x bare")
 
 
 if __name__ == "__main__":

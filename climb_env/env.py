@@ -152,13 +152,41 @@ def _randomization(value) -> Randomization:
     raise TypeError(f"randomize must be a bool, a dict or a Randomization, got {type(value).__name__}")
 
 
-def shift_toes(plan: ClimbPlan, distance: float) -> ClimbPlan:
-    """The plan with every toe ``distance`` [m] outward along its wall normal (a wider gap)."""
-    if distance == 0.0:
-        return plan
+FOOTHOLD_MARGIN = 0.02
+"""Executed footholds are kept this far inside their contact region's edges [m]. The posture
+planner's optima sit on region edges (vertices of its feasible set), and a toe sphere centred on a
+region edge that is also a solid's edge (the step's lower edge) rests on that edge: the contact
+normal tilts and the toe rolls off it. A toe radius plus 5 mm keeps the sphere on the face."""
+
+
+def _inside(point: np.ndarray, a: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
+    """``point`` moved into ``{p : a p <= b - margin}`` (in-plane unit edge normals ``a``), by a few
+    passes of projections onto the violated edges (exact for rectangles)."""
+    p = point.copy()
+    for _ in range(4):
+        excess = a @ p - (b - margin)
+        if np.all(excess <= 1e-12):
+            break
+        for row, e in zip(a, excess):
+            if e > 0:
+                p -= e * row
+    return p
+
+
+def executed_plan(plan: ClimbPlan, widen: float = 0.0, margin: float = FOOTHOLD_MARGIN) -> ClimbPlan:
+    """The plan as the controller executes it: every foothold kept ``margin`` [m] inside its region
+    (:data:`FOOTHOLD_MARGIN`), then moved ``widen`` [m] outward along its wall normal (a gap
+    ``2 widen`` wider than planned, randomisation). Forces and safety factors are the plan's."""
+    edges = {r.name: r.halfspaces() for r in plan.terrain.regions}
     normals = {r.name: r.normal for r in plan.terrain.regions}
-    toes = plan.toes - distance * np.array([[normals[n] for n in names] for names in plan.regions])
-    return dataclasses.replace(plan, toes=toes, instant_toes=plan.instant_toes - distance * plan.normals)
+
+    def place(toes: np.ndarray, names) -> np.ndarray:
+        out = np.array([_inside(toe, *edges[name], margin) for toe, name in zip(toes, names)])
+        return out - widen * np.array([normals[name] for name in names])
+
+    toes = np.array([place(t, names) for t, names in zip(plan.toes, plan.regions)])
+    instant_toes = np.array([place(t, names) for t, names in zip(plan.instant_toes, plan.instant_regions)])
+    return dataclasses.replace(plan, toes=toes, instant_toes=instant_toes)
 
 
 class TwoWallClimbEnv(gym.Env):
@@ -245,7 +273,7 @@ class TwoWallClimbEnv(gym.Env):
         if key not in self._controllers:
             if len(self._controllers) > 8:  # randomised gaps: keep the nominal one and a few more
                 self._controllers = {k: v for k, v in self._controllers.items() if k == 0.0}
-            self._controllers[key] = GaitController(shift_toes(self.plan, widen), self.hexapod,
+            self._controllers[key] = GaitController(executed_plan(self.plan, widen), self.hexapod,
                                                     self.sim.control_dt, self.timing)
         return self._controllers[key]
 
@@ -272,7 +300,8 @@ class TwoWallClimbEnv(gym.Env):
         self.controller = self._controller(widen)
 
         plan = self.controller.plan
-        stance = Stance(plan.instant_toes[0], plan.normals[0], plan.joint_angles[0], np.ones(N_LEGS, bool),
+        q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))  # IK of the executed toes
+        stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool),
                         self._mu, plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
                         self._payload)
         result = self.force_planner.solve(stance)
@@ -280,7 +309,7 @@ class TwoWallClimbEnv(gym.Env):
         self.controller.reset(forces)
         first = self.controller.command(0)
         targets = self.controller.targets_for(0, forces)
-        self.sim.reset(first.com, first.rotation_body_to_world, plan.joint_angles[0], targets)
+        self.sim.reset(first.com, first.rotation_body_to_world, q0, targets)
         self._step = 0
         self._command = first
         self._frames = first.frames
