@@ -1,0 +1,110 @@
+"""Validate the planner's (alpha, mu) feasibility labels in simulation (issue: feasible region).
+
+For a sample of grid points the expert climbs the angled walls in TwoWallClimb-v0 and the outcome
+(climbs, slips, falls) is compared with the planner's label:
+
+* a **success** point runs the plan made at that mu; the label matches when the robot climbs;
+* a **force failure** point has postures but no safe forces at its mu, so the simulation runs the
+  same postures planned at the grid's largest mu (where forces exist) on walls with the point's
+  mu, the expert re-solving at every step; the label matches when the robot slips or falls;
+* a **kinematic failure** point has no postures to execute and is not simulated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from climb_env.env import TwoWallClimbEnv
+from planner import scenarios
+from planner.climb import ClimbPlan, plan_climb, replan_forces
+from planner.feasibility import FORCE_FAILURE, KINEMATIC_FAILURE, LABELS, SUCCESS, FeasibilityGrid
+
+
+@dataclass(frozen=True)
+class SimulatedPoint:
+    """One validated grid point: its planner label, what the simulation did, and why."""
+
+    alpha: float
+    mu: float
+    label: str
+    outcome: str
+    matches: bool
+    reason: str
+
+
+def run_expert(plan: ClimbPlan, mu: float, seed: int = 0, max_steps: int = 20_000) -> tuple[str, str]:
+    """Run the expert on ``plan`` with walls of friction ``mu``: ("climbs" | "slips" | "falls", reason)."""
+    env = TwoWallClimbEnv(plan=plan, mu=mu)
+    try:
+        env.reset(seed=seed)
+        for _ in range(max_steps):
+            _, _, terminated, truncated, info = env.step(env.expert_action())
+            if terminated or truncated:
+                break
+        reason = info.get("termination_reason", "")
+        if info.get("is_success"):
+            return "climbs", reason
+        return ("slips" if reason.startswith("slip") else "falls"), reason or "did not finish"
+    finally:
+        env.close()
+
+
+def sample_points(grid: FeasibilityGrid, count: int, rng: np.random.Generator) -> list[tuple[int, int]]:
+    """Up to ``count`` grid indices, split between success and force-failure points, near the boundary
+    first (where a label is most likely wrong) and then at random."""
+    chosen: list[tuple[int, int]] = []
+    for label in (SUCCESS, FORCE_FAILURE):
+        cells = np.argwhere(grid.labels == label)
+        if not len(cells):
+            continue
+        boundary = [tuple(c) for c in cells
+                    if any(0 <= c[1] + d < grid.labels.shape[1] and grid.labels[c[0], c[1] + d] != label
+                           for d in (-1, 1))]
+        rest = [tuple(c) for c in cells if tuple(c) not in boundary]
+        share = count // 2
+        picks = boundary[:: max(1, len(boundary) // max(1, share // 2))][: share // 2]
+        if rest:
+            extra = rng.choice(len(rest), min(share - len(picks), len(rest)), replace=False)
+            picks += [rest[i] for i in extra]
+        chosen += picks
+    return chosen
+
+
+def validate(grid: FeasibilityGrid, count: int = 10, seed: int = 0, progress: bool = True
+             ) -> list[SimulatedPoint]:
+    """Simulate ``count`` sampled points of ``grid`` (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    results = []
+    plans: dict[float, ClimbPlan] = {}
+    for i, j in tqdm(sample_points(grid, count, rng), desc="simulating grid points", disable=not progress):
+        alpha, mu = float(grid.alphas[i]), float(grid.mus[j])
+        label = LABELS[grid.labels[i, j]]
+        if grid.labels[i, j] == KINEMATIC_FAILURE:
+            continue
+        if alpha not in plans:
+            terrain = scenarios.angled(alpha, climb=grid.climb, mu=float(grid.mus.max()))
+            plans[alpha] = plan_climb(terrain, grid.rounds, payload=grid.payload)
+        base = plans[alpha]
+        at_mu = replan_forces(base, base.terrain.with_mu(mu))
+        plan = at_mu if at_mu.found else base
+        if not plan.found:
+            results.append(SimulatedPoint(alpha, mu, label, "not simulated", False, plan.reason))
+            continue
+        outcome, why = run_expert(plan, mu, seed)
+        matches = (outcome == "climbs") == (grid.labels[i, j] == SUCCESS)
+        results.append(SimulatedPoint(alpha, mu, label, outcome, matches, why))
+    return results
+
+
+def summary(points: list[SimulatedPoint]) -> str:
+    """A markdown table of the simulated points and the agreement rate."""
+    lines = ["| alpha [deg] | mu | planner | simulation | agree |", "|---:|---:|---|---|---|"]
+    for p in points:
+        agree = "yes" if p.matches else "no"
+        lines.append(f"| {p.alpha:g} | {p.mu:.2f} | {p.label} | {p.outcome} | {agree} |")
+    agree = sum(p.matches for p in points)
+    lines.append(f"\n{agree} of {len(points)} simulated points agree with the planner's label.")
+    return "\n".join(lines)
