@@ -1158,6 +1158,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     queue = [(-np.inf, counter, root, None)]
     lower_bound = -np.inf
     status = "optimal"
+    pruned_by_bound = False
     while queue:
         if time.perf_counter() - start > time_limit:
             status = "time_limit"
@@ -1166,7 +1167,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
         lower_bound = bound
         if bound >= best[0] - rel_gap * abs(best[0]):   # every node left is as bad: proven
             lower_bound = min(bound, best[0])
-            queue.clear()
+            pruned_by_bound = True
             break
         if x is None:   # lazily solve the node when it is first taken
             result = solver.solve(allowed)
@@ -1196,8 +1197,8 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             return not_found(form, "time_limit", "the branch-and-bound found no plan within time_limit",
                              "micp", "bnb", start)
         return not_found(form, "infeasible", _infeasible_reason(form), "micp", "bnb", start)
-    if not queue and status == "optimal":
-        lower_bound = max(lower_bound, best[0]) if lower_bound > -np.inf else best[0]
+    if status == "optimal" and not pruned_by_bound:   # every node explored
+        lower_bound = best[0]
     gap = max(best[0] - lower_bound, 0.0) / max(abs(best[0]), 1e-12)
     proven = status == "optimal" and gap <= rel_gap + 1e-12
     return make_plan(form, best[1], best[2], status="optimal" if proven else "feasible",
