@@ -99,7 +99,7 @@ def main() -> None:
                      statistics.median(p.solve_time for p in plans), plans[0].cost, not proven))
         if solver == "bnb":
             times = ", ".join(f"{p.solve_time * 1e3:.0f}" for p in plans)
-            print(f"(c) wall times of the {len(plans)} runs [ms], the first cold (imports): {times}")
+            print(f"(c) wall times of the {len(plans)} runs, in order [ms]: {times}")
             print(f"(c) CPU time of this process, median [ms]: {statistics.median(cpu[solver]) * 1e3:.0f}")
 
     base_first, base_opt = rows[0][1], rows[0][2]
