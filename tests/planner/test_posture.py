@@ -238,3 +238,25 @@ def test_a_time_limit_returns_the_best_plan_so_far_or_says_none_was_found(solver
         assert plan.status == "feasible" and plan.gap > 1e-4 and "gap" in plan.reason
     else:
         assert plan.status == "time_limit" and "time_limit" in plan.reason
+
+
+def test_region_hulls_are_the_convex_hulls_of_the_regions(rng):
+    """The B&B's node relaxation: a toe allowed several regions lies in the hull of their union."""
+    from scipy.spatial import ConvexHull
+
+    from planner.posture import _hull_3d, _region_hull
+
+    for terrain in (scenarios.obstacle(), scenarios.steps()):
+        regions = terrain.regions_on("left")
+        c, d, e, f = _region_hull(list(regions))
+        vertices = np.vstack([r.vertices for r in regions])
+        assert np.all(vertices @ c.T - d <= 1e-9) and np.all(np.abs(vertices @ e.T - f) <= 1e-9)
+        # every facet touches the union: nothing looser than the hull
+        assert np.all(np.min(np.abs(vertices @ c.T - d), axis=0) <= 1e-9)
+    points = rng.normal(size=(12, 3))
+    a, b = _hull_3d(points)
+    hull = ConvexHull(points)
+    probes = rng.normal(size=(500, 3)) * 1.5
+    ours = np.all(probes @ a.T - b <= 1e-9, axis=1)
+    scipys = np.all(probes @ hull.equations[:, :3].T + hull.equations[:, 3] <= 1e-9, axis=1)
+    assert np.array_equal(ours, scipys)
