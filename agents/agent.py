@@ -77,10 +77,10 @@ def algorithm_of(path: str | Path) -> type[BaseAlgorithm]:
 
 
 class RandomAgent:
-    """Uniformly random actions in the action space, from its own seeded generator (reset by ``attach``).
+    """Uniformly random actions, from a generator seeded by its ``seed`` and the episode's seed.
 
-    The baseline the safety filter is tested against: with the same seed it proposes the same
-    action sequence with and without the filter.
+    The baseline the safety filter is tested against: on the same seeded episodes it proposes the
+    same action sequences with and without the filter.
     """
 
     name = "random"
@@ -92,7 +92,10 @@ class RandomAgent:
 
     def attach(self, env: gym.Env) -> None:
         self.action_space = env.action_space
-        self.rng = np.random.default_rng(self.seed)
+
+    def reset(self, episode_seed: int) -> None:
+        """Start an episode: the proposals depend on ``(seed, episode_seed)`` only."""
+        self.rng = np.random.default_rng([self.seed, episode_seed])
 
     def predict(self, observation: np.ndarray, deterministic: bool = True) -> np.ndarray:
         if self.action_space is None:

@@ -48,11 +48,15 @@ class NormalizedExtractor(BaseFeaturesExtractor):
         return torch.clamp((flat - self.mean) / self.std, -self.clip, self.clip)
 
 
-def observation_statistics(observations: np.ndarray, floor: float = 1e-3) -> tuple[list[float], list[float]]:
-    """Per-feature mean and standard deviation (a constant feature gets std 1), as lists for policy_kwargs."""
+def observation_statistics(observations: np.ndarray, floor: float = 0.01) -> tuple[list[float], list[float]]:
+    """Per-feature mean and standard deviation, the latter at least ``floor``, as lists for policy_kwargs.
+
+    The floor matters: a feature the expert keeps nearly constant (the body's error to the plan,
+    ~1e-5 m) would otherwise be divided by its tiny spread, and the learner's first small
+    deviation would look like a huge one.
+    """
     mean = observations.mean(axis=0)
-    std = observations.std(axis=0)
-    std = np.where(std < floor, 1.0, std)
+    std = np.maximum(observations.std(axis=0), floor)
     return mean.astype(float).tolist(), std.astype(float).tolist()
 
 
@@ -122,7 +126,7 @@ def fit_policy(model: PPO, demonstrations: Demonstrations, config: BCConfig,
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            total += float(loss) * len(batch)
+            total += loss.item() * len(batch)
         losses.append(total / len(obs))
     policy.set_training_mode(False)
     return losses

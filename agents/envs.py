@@ -14,8 +14,6 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from planner.climb import ClimbPlan
 
 ENV_ID = "TwoWallClimb-v0"
-MONITOR_KEYWORDS = ("is_success", "termination_reason")
-"""``info`` entries the training monitor keeps at the end of each episode (falls are counted from them)."""
 
 
 @dataclass(frozen=True)
@@ -96,7 +94,7 @@ def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
 def _factory(config: EnvConfig, monitor: bool) -> Callable[[], gym.Env]:
     def make() -> gym.Env:
         env = make_env(config)
-        return Monitor(env, info_keywords=MONITOR_KEYWORDS) if monitor else env
+        return Monitor(env) if monitor else env
     return make
 
 

@@ -118,8 +118,11 @@ def _body_height(env: gym.Env) -> float:
 
 
 def run_episode(agent: Agent, env: gym.Env, seed: int) -> EpisodeMetrics:
-    """One episode of ``agent`` in ``env`` from ``env.reset(seed=seed)``."""
+    """One episode of ``agent`` in ``env`` from ``env.reset(seed=seed)``; an agent with a
+    ``reset(seed)`` method is told the episode's seed first (the random agent reseeds from it)."""
     obs, info = env.reset(seed=seed)
+    if hasattr(agent, "reset"):
+        agent.reset(seed)
     start_height = _body_height(env)
     steps = cost_steps = infeasible = 0
     episode_return = correction = elapsed = 0.0
@@ -160,8 +163,8 @@ def summarize(name: str, scenario: str, safety_filter: bool,
         1e3 * sum(e.time_per_step * e.steps for e in episodes) / max(steps, 1))
 
 
-def evaluate(agent: Agent, scenario: str = "steps", episodes: int = 5, seed: int = 0, filter: bool = False,
-             *, name: str | None = None, env_config: EnvConfig | None = None,
+def evaluate(agent: Agent, scenario: str | None = None, episodes: int = 5, seed: int = 0,
+             filter: bool = False, *, name: str | None = None, env_config: EnvConfig | None = None,
              max_episode_steps: int | None = None, run_dir: str | Path | None = None,
              progress: bool = False) -> EvaluationResult:
     """Evaluate ``agent`` on ``episodes`` seeded episodes (reset seeds ``seed, seed + 1, ...``).
@@ -169,7 +172,7 @@ def evaluate(agent: Agent, scenario: str = "steps", episodes: int = 5, seed: int
     Args:
         agent: anything with ``predict(obs, deterministic=True) -> action``; its ``attach(env)``
             is called first when it has one (the planner reads the simulator).
-        scenario: built-in scenario name (overrides ``env_config.scenario``).
+        scenario: built-in scenario name (default: ``env_config.scenario``, else "steps").
         filter: wrap the environment in the safety filter (overrides ``env_config.safety_filter``).
         name: how tables call the agent (default: its ``name`` attribute or class name).
         env_config: the rest of the environment's settings (mu, randomisation, filter factors).
@@ -179,18 +182,22 @@ def evaluate(agent: Agent, scenario: str = "steps", episodes: int = 5, seed: int
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     base = env_config if env_config is not None else EnvConfig()
-    config = base.replace(scenario=scenario, safety_filter=bool(filter),
+    config = base.replace(scenario=scenario or base.scenario, safety_filter=bool(filter),
                           max_episode_steps=max_episode_steps or base.max_episode_steps)
     name = name or getattr(agent, "name", type(agent).__name__)
-    env = make_env(config)
-    try:
-        if hasattr(agent, "attach"):
-            agent.attach(env)
-        label = f"{name}{' + filter' if filter else ''}"
-        metrics = tuple(run_episode(agent, env, seed + i)
-                        for i in tqdm(range(episodes), desc=label, disable=not progress, leave=False))
-    finally:
-        env.close()
+    label = f"{name}{' + filter' if filter else ''}"
+    metrics = []
+    for i in tqdm(range(episodes), desc=label, disable=not progress, leave=False):
+        # A fresh environment per episode: a PyBullet world carries contact state across resets,
+        # so episode i is only exactly the same for every agent when it starts from a new one.
+        env = make_env(config)
+        try:
+            if hasattr(agent, "attach"):
+                agent.attach(env)
+            metrics.append(run_episode(agent, env, seed + i))
+        finally:
+            env.close()
+    metrics = tuple(metrics)
     result = EvaluationResult(metrics, summarize(name, config.scenario, config.safety_filter, metrics))
     if run_dir is not None:
         write_report([result], run_dir)

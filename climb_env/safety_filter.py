@@ -42,6 +42,11 @@ from planner.projection import DEFAULT_MIN_NORMAL_FORCE, ForceProjector, Project
 
 logger = logging.getLogger(__name__)
 
+RANGE_ROUNDS = 3
+"""Extra projections when the safe forces leave the action's force range (rare: a normal force
+above its maximum). Each starts from the clipped forces reflected across the range's edge; one
+usually lands inside both sets (then near, though not provably nearest, to the proposal)."""
+
 
 class SafetyFilter(gym.ActionWrapper):
     """Projects each proposed action of a ``TwoWallClimb-v0`` environment onto the safe force set.
@@ -95,7 +100,15 @@ class SafetyFilter(gym.ActionWrapper):
             stance = base.measured_stance()
             forces = np.asarray(base.action_to_forces(proposed), dtype=float)
             result = self.projector.project(stance, forces, self.s_mu, self.s_tau, self.min_normal_force)
-            safe, clipped = self._to_action(result, proposed, stance.in_stance)
+            safe, applied, clipped = self._to_action(result, proposed, stance.in_stance)
+            for _ in range(RANGE_ROUNDS):
+                if not clipped or not result.feasible:
+                    break
+                # Project again from the clipped forces pushed as far beyond the range's edge as the
+                # safe forces were outside it (a reflection): it lands on the edge, inside both sets.
+                target = 2.0 * applied - result.forces
+                result = self.projector.project(stance, target, self.s_mu, self.s_tau, self.min_normal_force)
+                safe, applied, clipped = self._to_action(result, proposed, stance.in_stance)
         except Exception as error:  # noqa: BLE001 -- the filter must not end an episode
             reason = f"the filter passed the action through: {type(error).__name__}: {error}"
             logger.warning(reason)
@@ -105,25 +118,27 @@ class SafetyFilter(gym.ActionWrapper):
             return proposed
         reason = result.reason
         if clipped:
-            reason = "the safe forces exceed the action's force range and were clipped to it" + (
-                f"; {reason}" if reason else "")
-        self._report = {"filter_correction": result.correction,
-                        "filter_feasible": bool(result.feasible and not clipped),
+            reason = ("the safe forces exceed the action's force range; they were clipped to it and may "
+                      "miss the bounds slightly" + (f"; {reason}" if reason else ""))
+        correction = float(np.linalg.norm((applied - forces)[stance.in_stance]))
+        feasible = bool(result.feasible and not clipped)
+        self._report = {"filter_correction": correction, "filter_feasible": feasible,
                         "filter_reason": reason, "filter_s_mu": result.s_mu, "filter_s_tau": result.s_tau,
                         "filter_time": time.perf_counter() - start}
         return safe
 
     def _to_action(self, result: ProjectionResult, proposed: np.ndarray,
-                   in_stance: np.ndarray) -> tuple[np.ndarray, bool]:
-        """The projected forces in action units (lifted legs as proposed), and whether the action's
-        force range clipped them."""
+                   in_stance: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The projected forces in action units (lifted legs as proposed), the forces that action
+        asks for (6, 3) [N], and whether the action's force range clipped them."""
         base = self.env.unwrapped
         safe = np.asarray(base.forces_to_action(result.forces), dtype=np.float32)
         lifted = np.repeat(~in_stance, 3)
         safe[lifted] = proposed[lifted]
         # forces_to_action clips to the action range: a safe force outside it comes back different.
-        clipped = float(np.abs(base.action_to_forces(safe) - result.forces)[in_stance].max()) > 1e-3
-        return safe, clipped
+        applied = base.action_to_forces(safe)
+        clipped = float(np.abs(applied - result.forces)[in_stance].max()) > 1e-3
+        return safe, applied, clipped
 
     def step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(self.action(action))

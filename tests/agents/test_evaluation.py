@@ -1,0 +1,49 @@
+import numpy as np
+
+from agents import BCConfig, EnvConfig, ModelAgent, PlannerAgent, RandomAgent, evaluate, record, train_bc
+from agents.evaluation import comparison_table
+
+
+def test_the_same_seeds_give_the_same_episodes(short):
+    config = short.replace(randomize=True, max_episode_steps=60)
+    first = evaluate(RandomAgent(seed=3), episodes=2, seed=11, env_config=config)
+    second = evaluate(RandomAgent(seed=3), episodes=2, seed=11, env_config=config)
+    for a, b in zip(first.episodes, second.episodes):
+        assert (a.seed, a.steps, a.fell, a.cost_steps) == (b.seed, b.steps, b.fell, b.cost_steps)
+        assert a.episode_return == b.episode_return and a.height_climbed == b.height_climbed
+
+
+def test_planner_metrics_and_report(tmp_path, short):
+    result = evaluate(PlannerAgent(), episodes=1, seed=0, env_config=short, run_dir=tmp_path)
+    episode = result.episodes[0]
+    assert episode.success and not episode.fell
+    assert result.summary.success_rate == 1.0
+    assert episode.height_climbed > 0.02  # one round of the steps plan climbs the body
+    assert episode.min_s_mu >= 1.0  # the expert never slips by the measured friction ratio
+    assert episode.time_per_step > 0
+    table = (tmp_path / "comparison.md").read_text()
+    assert "| planner | off | 1 | 100 % |" in table
+    assert (tmp_path / "comparison.png").stat().st_size > 1000
+    assert (tmp_path / "episodes.json").exists()
+
+
+def test_a_saved_model_reloads_and_evaluates_identically(tmp_path, short_env):
+    demos = record(short_env, episodes=1, seed=1000)
+    model, _ = train_bc(short_env, demos, BCConfig(epochs=5))
+    path = ModelAgent(model).save(tmp_path / "bc")
+    config = EnvConfig(scenario="steps", rounds=1, max_episode_steps=80)
+    before = evaluate(ModelAgent(model, "bc"), episodes=2, seed=0, filter=True, env_config=config)
+    after = evaluate(ModelAgent.load(path, "bc"), episodes=2, seed=0, filter=True, env_config=config)
+    for a, b in zip(before.episodes, after.episodes):
+        assert a.steps == b.steps and a.fell == b.fell and a.success == b.success
+        np.testing.assert_allclose(a.episode_return, b.episode_return, rtol=1e-9)
+        np.testing.assert_allclose(a.mean_filter_correction, b.mean_filter_correction, rtol=1e-9)
+
+
+def test_table_lists_every_agent_and_filter_setting(short):
+    config = short.replace(max_episode_steps=10)
+    results = [evaluate(RandomAgent(), episodes=1, env_config=config, filter=f).summary
+               for f in (False, True)]
+    table = comparison_table(results).splitlines()
+    assert len(table) == 4
+    assert table[2].startswith("| random | off |") and table[3].startswith("| random | on |")

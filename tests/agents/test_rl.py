@@ -1,0 +1,55 @@
+import json
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO, SAC
+
+from agents import BCConfig, ModelAgent, RLConfig, record, train_bc, train_rl
+
+
+def test_ppo_with_the_filter_in_subprocesses_logs_checkpoints_and_counts_falls(tmp_path, short):
+    config = RLConfig(algorithm="ppo", env=short.replace(safety_filter=True, max_episode_steps=50),
+                      total_timesteps=128, n_envs=2, n_steps=32, batch_size=32, checkpoint_every=64,
+                      run_dir=str(tmp_path))
+    result = train_rl(config)
+    assert isinstance(result.model, PPO) and result.model_path.exists()
+    assert result.safety["steps"] >= 128
+    assert result.safety["falls"] <= result.safety["episodes"]
+    assert any((tmp_path / "checkpoints").glob("ppo_*_steps.zip"))
+    assert any((tmp_path / "tensorboard").rglob("events.out.tfevents.*"))
+    saved = json.loads((tmp_path / "training.json").read_text())
+    assert saved["training_safety"]["falls"] == result.safety["falls"]
+    assert saved["config"]["env"]["safety_filter"] is True
+
+
+def test_sac_trains_and_reloads(tmp_path, short):
+    config = RLConfig(algorithm="sac", env=short.replace(safety_filter=True, max_episode_steps=50),
+                      total_timesteps=120, batch_size=32, checkpoint_every=0, run_dir=str(tmp_path))
+    result = train_rl(config)
+    agent = ModelAgent.load(result.model_path)
+    assert isinstance(agent.model, SAC)
+    obs = np.zeros(result.model.observation_space.shape, np.float32)
+    np.testing.assert_allclose(agent.predict(obs), ModelAgent(result.model).predict(obs), atol=1e-6)
+
+
+def test_ppo_starts_from_behaviour_cloning(tmp_path, short_env, short):
+    demos = record(short_env, episodes=1, seed=1000)
+    bc, _ = train_bc(short_env, demos, BCConfig(epochs=5))
+    path = ModelAgent(bc).save(tmp_path / "bc.zip")
+    loaded = PPO.load(path, device="cpu")
+    obs = demos.observations[:20]
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0],
+                               bc.predict(obs, deterministic=True)[0], atol=1e-6)
+    config = RLConfig(algorithm="ppo", env=short.replace(max_episode_steps=40), total_timesteps=64,
+                      n_steps=32, batch_size=32, checkpoint_every=0, init_from=str(path),
+                      run_dir=str(tmp_path / "ppo"))
+    result = train_rl(config)
+    # The network BC trained is the one PPO fine-tunes: same architecture and normalisation.
+    assert result.model.policy.features_extractor.mean.shape == bc.policy.features_extractor.mean.shape
+    np.testing.assert_allclose(result.model.policy.features_extractor.mean.numpy(),
+                               bc.policy.features_extractor.mean.numpy())
+
+
+def test_only_ppo_starts_from_a_policy():
+    with pytest.raises(ValueError, match="only PPO"):
+        RLConfig(algorithm="sac", init_from="bc.zip")

@@ -1,0 +1,126 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
+from agents import EnvConfig, RandomAgent, evaluate
+from climb_env.safety_filter import SafetyFilter
+from planner import ForcePlanner, PlannerError, safety_factors
+
+
+@pytest.fixture
+def env():
+    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+    yield env
+    env.close()
+
+
+def check_safe(env, forces, s_mu, s_tau, min_normal):
+    """Independent arithmetic on the stance toes: equilibrium, shrunk cone, normal force, torques."""
+    base = env.unwrapped
+    stance = base.measured_stance()
+    legs = stance.legs
+    load = stance.load(base.hexapod)
+    weight = -load[2]
+    f = forces[legs]
+    np.testing.assert_allclose(f.sum(axis=0), -load[:3], atol=1e-3 * weight)
+    moments = np.cross(stance.toes[legs] - stance.com, f).sum(axis=0)
+    np.testing.assert_allclose(moments, -load[3:], atol=1e-3 * weight)
+    normal = np.einsum("ij,ij->i", f, stance.normals[legs])
+    tangential = np.linalg.norm(f - normal[:, None] * stance.normals[legs], axis=1)
+    assert np.all(normal >= min_normal * (1 - 1e-3))
+    assert np.all(tangential <= stance.mu[legs] / s_mu * normal * (1 + 1e-3) + 1e-3)
+    jac = base.hexapod.jacobians(stance.joint_angles, stance.rotation_body_to_world)
+    torques = np.einsum("nji,nj->ni", jac[legs], f)  # tau_i = J_i^T f_i
+    assert np.abs(torques).max() <= base.hexapod.params.tau_max / s_tau * (1 + 1e-3)
+    assert safety_factors(base.hexapod, stance, forces).s_mu >= s_mu * (1 - 1e-3)
+
+
+def test_filtered_random_proposals_are_safe_along_an_expert_episode(env, rng):
+    """At stances the expert visits (all six toes down and one lifted), random proposals come out safe."""
+    filt = SafetyFilter(env, s_mu=1.8, s_tau=1.2, min_normal_force=2.0)
+    filt.reset(seed=3)
+    base = env.unwrapped
+    checked, lifted_seen = 0, False
+    for step in range(400):
+        if step % 25 == 0:
+            stance = base.measured_stance()
+            lifted_seen |= not stance.in_stance.all()
+            proposal = rng.uniform(-1, 1, size=18).astype(np.float32)
+            safe = filt.action(proposal)
+            report = filt.last_report
+            assert report["filter_feasible"], report["filter_reason"]
+            assert safe.dtype == np.float32 and filt.action_space.contains(safe)
+            forces = base.action_to_forces(safe)
+            check_safe(env, forces, 1.8, 1.2, 2.0)
+            proposed = base.action_to_forces(proposal)
+            assert report["filter_correction"] == pytest.approx(
+                np.linalg.norm((forces - proposed)[stance.legs]), rel=1e-3, abs=1e-2)
+            lifted = ~stance.in_stance
+            np.testing.assert_array_equal(safe.reshape(6, 3)[lifted], proposal.reshape(6, 3)[lifted])
+            checked += 1
+        _, _, terminated, truncated, _ = filt.step(base.expert_action())
+        if terminated or truncated:
+            break
+    assert checked >= 10
+    assert lifted_seen, "the check never met a stance with a lifted leg"
+
+
+def test_safe_proposal_passes_unchanged(env):
+    filt = SafetyFilter(env)
+    filt.reset(seed=0)
+    base = env.unwrapped
+    stance = base.measured_stance()
+    safe_forces = ForcePlanner(base.hexapod, s_mu=2.2, min_normal_force=5.0).solve(stance).forces
+    proposal = base.forces_to_action(safe_forces)
+    filtered = filt.action(proposal)
+    np.testing.assert_allclose(filtered, proposal, atol=1e-4)
+    assert filt.last_report["filter_feasible"]
+    assert filt.last_report["filter_correction"] < 1e-2  # [N], float32 round trip of the action
+
+
+def test_no_safe_forces_applies_the_most_margin_and_says_so(env):
+    filt = SafetyFilter(env, s_mu=40.0)  # a cone this narrow cannot hold the robot's weight
+    filt.reset(seed=0)
+    _, _, _, _, info = filt.step(np.zeros(18, dtype=np.float32))
+    assert info["filter_feasible"] is False
+    assert "no forces satisfy" in info["filter_reason"]
+    assert info["filter_correction"] > 0  # it still moved the zero proposal toward the safest forces
+
+
+def test_a_failing_stance_readout_passes_the_action_through(env, monkeypatch):
+    filt = SafetyFilter(env)
+    filt.reset(seed=0)
+
+    def broken():
+        raise PlannerError("fewer than three toes touch a wall")
+
+    monkeypatch.setattr(env.unwrapped, "measured_stance", broken)
+    proposal = np.full(18, 0.3, dtype=np.float32)
+    np.testing.assert_array_equal(filt.action(proposal), proposal)
+    report = filt.last_report
+    assert report["filter_feasible"] is False and "fewer than three toes" in report["filter_reason"]
+
+
+def test_malformed_actions_are_rejected(env):
+    filt = SafetyFilter(env)
+    filt.reset(seed=0)
+    with pytest.raises(ValueError, match="NaN"):
+        filt.step(np.full(18, np.nan, dtype=np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        filt.step(np.zeros(5, dtype=np.float32))
+    with pytest.raises(ValueError, match="s_tau"):
+        SafetyFilter(env, s_tau=0.5)
+
+
+def test_random_agent_falls_less_often_with_the_filter():
+    """The same random proposals on the same seeded episodes: the filter keeps the robot up.
+
+    With the paper's S_mu = 1.8 a random agent's jumping forces still slip a toe within a few
+    hundred steps in simulation; S_mu = 2.5 leaves room for the simulated forces' deviations."""
+    config = EnvConfig(scenario="steps", s_mu=2.5, max_episode_steps=200)
+    bare = evaluate(RandomAgent(seed=1), episodes=3, seed=0, filter=False, env_config=config).summary
+    filtered = evaluate(RandomAgent(seed=1), episodes=3, seed=0, filter=True, env_config=config).summary
+    assert bare.falls == 3
+    assert filtered.falls < bare.falls
+    assert filtered.mean_filter_correction > 0
