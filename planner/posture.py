@@ -181,6 +181,12 @@ class PosturePlan:
         """M, the number of planned rounds."""
         return len(self.com) - 1
 
+    @property
+    def goal_distance(self) -> float:
+        """Largest distance of a final toe from its goal position [m] (the goal is a cost, not a
+        constraint: a found plan may stop short of it when the rounds do not suffice)."""
+        return float(np.max(np.linalg.norm(self.toes[-1] - self.goal_toes, axis=1)))
+
 
 # --- the start and goal stances -----------------------------------------------------------------
 
@@ -566,7 +572,7 @@ class PosturePlanner:
             region_choice_from_names(form, assignment)  # misuse raises before any check or solve
         blocked = form.precheck()
         if blocked is not None:
-            return _not_found(form, blocked[0], blocked[1], method, solver, start)
+            return not_found(form, blocked[0], blocked[1], method, solver, start)
         if method == "nlp":
             from planner.posture_nlp import solve_nlp
 
@@ -585,8 +591,9 @@ class PosturePlanner:
         return solve_bnb(form, rel_gap, time_limit, start)
 
 
-def _not_found(form: Formulation, status: str, reason: str, method: str, solver: str, start: float
+def not_found(form: Formulation, status: str, reason: str, method: str, solver: str, start: float
                ) -> PosturePlan:
+    """A not-found :class:`PosturePlan` carrying ``status`` and ``reason``."""
     m = form.rounds
     return PosturePlan(
         found=False, status=status, reason=reason, method=method, solver=solver, cost=float("nan"),
@@ -608,12 +615,6 @@ def make_plan(form: Formulation, x: np.ndarray, choice: dict[tuple[int, int], in
         gap=gap, solve_time=time.perf_counter() - start, n_continuous=form.n, n_binary=form.n_binary,
         n_constraints=form.n_constraints, com=com, rpy=rpy, toes=toes, regions=tuple(names),
         goal_toes=form.goal_toes, time_to_first=time_to_first)
-
-
-def not_found(form: Formulation, status: str, reason: str, method: str, solver: str, start: float
-              ) -> PosturePlan:
-    """A not-found :class:`PosturePlan` carrying ``status`` and ``reason``."""
-    return _not_found(form, status, reason, method, solver, start)
 
 
 def region_choice_from_names(form: Formulation, assignment) -> dict[tuple[int, int], int]:
