@@ -13,7 +13,10 @@ Constraints (paper constraints A-D, DESIGN §4):
 - **workspace** (C), a second-order cone around each leg's workspace centre:
   ``||toes[j, i] - com[b] - R(rpy[b]) v_i|| <= workspace_radius`` where ``v_i`` and the radius
   come from :class:`~planner.robot.HexapodParams` and ``R`` is linearised (eq. 9) in the MICP and
-  exact in the NLP. The body round ``b`` is explained under *gait* below.
+  exact in the NLP. The body round ``b`` is explained under *gait* below. The linearised ``R``
+  is not orthogonal (``|R v| = |v| sqrt(1 + |Theta x v|^2 / |v|^2)``), so an MICP plan checked
+  with the exact rotation may leave a ball by a few mm at 6 deg (the ball keeps
+  ``workspace_margin`` from the leg's true reach); ``method="nlp"`` removes that error.
 - **contact regions** (D): each toe lies in exactly one region of its own wall, on the region's
   plane and inside its polygon, chosen by the binaries through a big-M formulation whose M is
   computed per region and per row from the variables' bounds (the tightest valid value). Walls
