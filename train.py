@@ -64,7 +64,7 @@ def _demo_options(parser: argparse.ArgumentParser, episodes: int) -> None:
     group.add_argument("--demos", type=Path, default=None, help="an .npz file of demonstrations to use")
     group.add_argument("--demo-episodes", type=int, default=episodes,
                        help="expert episodes to record when --demos is not given")
-    group.add_argument("--noise", type=float, default=0.05,
+    group.add_argument("--noise", type=float, default=0.01,
                        help="std of the noise on the executed expert action while recording [action units]")
 
 
@@ -89,13 +89,13 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
         return command
 
     demo = add("demo", "end-to-end demo: plan, demonstrations, BC, comparison with the planner", "runs/demo")
-    _demo_options(demo, 4)
+    _demo_options(demo, 6)
     _bc_options(demo)
     _eval_options(demo, 3)
 
     collect = add("collect", "record expert demonstrations (.npz)", "runs/demos")
     collect.add_argument("--demo-episodes", type=int, default=10, help="expert episodes")
-    collect.add_argument("--noise", type=float, default=0.05, help="std of the noise on the executed action")
+    collect.add_argument("--noise", type=float, default=0.01, help="std of the noise on the executed action")
     collect.add_argument("--out", type=Path, default=None, help="output file (default: RUN_DIR/demos.npz)")
 
     bc = add("bc", "behaviour cloning on expert demonstrations", "runs/bc")
