@@ -896,7 +896,8 @@ class _NodeSolver:
     candidates is allowed (all candidates coplanar, or a single one), each (round, toe) gets a
     fixed block of hull rows, padded with repeated rows, so every node has the same sparsity:
     one Clarabel solver is set up once and each node only updates A's values and b, which skips
-    the set-up (~40 % of a node's time on the obstacle MICP). Otherwise each node is set up anew.
+    the set-up (~40 % of a node's time on the obstacle MICP), and the variables pinned by their
+    bounds are eliminated (~12 %). Otherwise each node is set up anew.
     """
 
     def __init__(self, form: Formulation) -> None:
@@ -945,10 +946,12 @@ class _NodeSolver:
             self.ineq_size = {key: max(len(self.blocks[(key, a)][3]) for a in options)
                               for key, options in subsets.items()}
             root = {key: frozenset(options) for key, options in form.candidates.items()}
-            a, b, self.cones = self._assemble(root)
+            a, b, _ = self._assemble(root)
+            a, b = self._prepare_reduction(a, b)
             self._prepare_updates(a)
             self.settings.presolve_enable = False   # presolve would change the rows between nodes
-            self.solver = clarabel.DefaultSolver(self.P, form.c, self.A, b, self.cones, self.settings)
+            self.solver = clarabel.DefaultSolver(self.P_free, self.q_free, self.A, b, self.cones,
+                                                 self.settings)
             if not self.solver.is_data_update_allowed():
                 self.fixed_structure = False
             else:
@@ -1001,6 +1004,7 @@ class _NodeSolver:
         for key, (_, _, c_rows, d) in zip(self.keys, pieces):
             add(c_rows, d, form.toe_index(*key))
         n_ineq = offset - n_eq
+        self._n_eq, self._n_ineq = n_eq, n_ineq
         r, c, v, b = self.soc
         rows.append(r + offset)
         cols.append(c)
@@ -1011,10 +1015,62 @@ class _NodeSolver:
             clarabel.SecondOrderConeT(4)] * self.n_soc
         return coo, np.concatenate(rhs), cones
 
+    def _prepare_reduction(self, coo, b: np.ndarray) -> tuple[tuple, np.ndarray]:
+        """Eliminate the variables whose bounds pin them (a toe's x on a flat wall: every candidate
+        region of the toe lies on one plane x = const): fewer columns, and the rows left with no
+        free entry (those planes, their bounds) dropped; each node then solves a smaller KKT system.
+        """
+        import clarabel
+
+        form = self.form
+        rows, cols, vals = coo
+        fixed = form.ub - form.lb <= 1e-12
+        self.free = np.flatnonzero(~fixed)
+        self.pinned = np.flatnonzero(fixed)
+        self.t = form.lb[self.pinned]
+        value = np.zeros(form.n)
+        value[self.pinned] = self.t
+        column_map = np.full(form.n, -1)
+        column_map[self.free] = np.arange(len(self.free))
+        n_linear = self._n_eq + self._n_ineq
+        has_free = np.bincount(rows[column_map[cols] >= 0], minlength=len(b)) > 0
+        keep_row = has_free | (np.arange(len(b)) >= n_linear)        # cone rows always stay
+        residual = b - np.bincount(rows, weights=vals * value[cols], minlength=len(b))
+        dropped = ~keep_row
+        eq = np.arange(len(b)) < self._n_eq
+        # a dropped row is the same in every node: violated, no node is feasible
+        self.infeasible = bool(np.any(np.abs(residual[dropped & eq]) > 1e-9)
+                               or np.any(residual[dropped & ~eq] < -1e-9))
+        row_map = np.cumsum(keep_row) - 1
+        self.keep_rows = np.flatnonzero(keep_row)
+        self.pinned_entries = np.flatnonzero(fixed[cols])
+        self.pinned_weight = value[cols[self.pinned_entries]]
+        self.pinned_rows = rows[self.pinned_entries]
+        self.keep_entries = np.flatnonzero(~fixed[cols] & keep_row[rows])
+        n_eq = int(np.count_nonzero(keep_row[:self._n_eq]))
+        n_ineq = int(np.count_nonzero(keep_row[self._n_eq:n_linear]))
+        self.cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
+            clarabel.SecondOrderConeT(4)] * self.n_soc
+        p_full = form.P.tocsr()
+        p_free = p_full[self.free][:, self.free]
+        self.P_free = sp.triu(2.0 * p_free).tocsc()
+        self.q_free = form.c[self.free] + 2.0 * (p_full[self.free][:, self.pinned] @ self.t)
+        p_pinned = p_full[self.pinned][:, self.pinned]
+        self.const_free = form.const + float(self.t @ (p_pinned @ self.t) + form.c[self.pinned] @ self.t)
+        self.n_rows = len(b)
+        reduced = (row_map[rows[self.keep_entries]], column_map[cols[self.keep_entries]],
+                   vals[self.keep_entries])
+        return reduced, self._reduce_b(vals, b)
+
+    def _reduce_b(self, vals: np.ndarray, b: np.ndarray) -> np.ndarray:
+        shift = np.bincount(self.pinned_rows, weights=vals[self.pinned_entries] * self.pinned_weight,
+                            minlength=self.n_rows)
+        return (b - shift)[self.keep_rows]
+
     def _prepare_updates(self, coo) -> None:
         rows, cols, vals = coo
         marker = np.arange(1, len(vals) + 1, dtype=float)
-        shape = (int(rows.max()) + 1, self.form.n)
+        shape = (int(rows.max()) + 1, len(self.free))
         # keep explicit zeros: build the CSC from the markers, then map values through them
         self.A = sp.csc_matrix((marker, (rows, cols)), shape=shape)
         self.perm = self.A.data.astype(int) - 1
@@ -1050,7 +1106,7 @@ class _NodeSolver:
             e, f, c, d = self.flat[cache_key]
             (ve, vi), (be, bi) = self.val_slices[key], self.b_slices[key]
             vals[ve], vals[vi], b[be], b[bi] = e, c, f, d
-        return vals[self.perm], b
+        return vals[self.keep_entries][self.perm], self._reduce_b(vals, b)
 
     def solve(self, allowed: dict[tuple[int, int], frozenset]) -> tuple[float, np.ndarray] | None:
         """(bound, x) of the node's relaxation, or None when it is infeasible."""
@@ -1058,9 +1114,17 @@ class _NodeSolver:
 
         form = self.form
         if self.fixed_structure:
+            if self.infeasible:
+                return None
             vals, b = self._update_data(allowed)
             self.solver.update(A=vals, b=b)
             solution = self.solver.solve()
+            self.solves += 1
+            if str(solution.status) not in ("Solved", "AlmostSolved"):
+                return None
+            x = np.empty(form.n)
+            x[self.free], x[self.pinned] = np.asarray(solution.x), self.t
+            return float(solution.obj_val) + self.const_free, x
         else:
             (rows, cols, vals), b, cones = self._assemble(allowed)
             a = sp.csc_matrix((vals, (rows, cols)), shape=(len(b), form.n))
