@@ -136,6 +136,10 @@ class Randomization:
 NOMINAL = Randomization(None, None, None, None)
 
 
+def _row_norms(rows: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("ij,ij->i", rows, rows))
+
+
 def _randomization(value) -> Randomization:
     if value is False or value is None:
         return NOMINAL
@@ -258,6 +262,7 @@ class TwoWallClimbEnv(gym.Env):
         self._path_start, self._path = plan.com[:-1], path
         self._path_length = np.linalg.norm(path, axis=1)
         self._path_total = max(float(self._path_length.sum()), 1e-9)
+        self._path_before = np.concatenate([[0.0], np.cumsum(self._path_length)[:-1]])
         self._body_mass = plan.params.body_mass
         self._nominal_kp = np.tile(np.asarray(plan.params.joint_stiffness, dtype=float), (N_LEGS, 1))
         self._mu = np.full(N_LEGS, 1.0)
@@ -336,7 +341,7 @@ class TwoWallClimbEnv(gym.Env):
 
         Uses the contact frames of the current instant's footholds; entries are clipped to [-1, 1].
         """
-        a = np.clip(np.asarray(action, dtype=float).reshape(3 * N_LEGS), -1.0, 1.0)
+        a = np.minimum(np.maximum(np.asarray(action, dtype=float).reshape(3 * N_LEGS), -1.0), 1.0)
         local = (a * self._action_scale + self._action_offset).reshape(N_LEGS, 3)
         return np.einsum("lij,li->lj", self._frames, local)
 
@@ -383,7 +388,7 @@ class TwoWallClimbEnv(gym.Env):
         if a.shape != (3 * N_LEGS,):
             raise ValueError(f"action must have shape (18,) (contact forces of the six toes, leg-major), "
                              f"got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not math.isfinite(float(a.sum())):
             bad = np.flatnonzero(~np.isfinite(a)).tolist()
             raise ValueError(f"action contains NaN or inf at entries {bad}; an action must be finite, "
                              "in [-1, 1] (see climb_env.env for its layout)")
@@ -408,12 +413,12 @@ class TwoWallClimbEnv(gym.Env):
             return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
 
         # Toes that (re)join the stance, or carry no load, are anchored where they are now.
-        loaded = stance_legs & (self._contacts.normal_magnitude >= SLIP_LOAD)
+        loaded = stance_legs & (self._normal >= SLIP_LOAD)
         free = ~loaded | ~previous_mask
         self._anchors[free] = self._toes[free]
-        moved = np.linalg.norm(self._toes - previous_toes, axis=1)
+        moved, slip = _row_norms(np.concatenate([self._toes - previous_toes, self._toes - self._anchors])
+                                 ).reshape(2, N_LEGS)
         moved[free] = 0.0
-        slip = np.linalg.norm(self._toes - self._anchors, axis=1)
         slip[~stance_legs] = 0.0
         self._max_slip = max(self._max_slip, float(slip.max()))
 
@@ -455,55 +460,64 @@ class TwoWallClimbEnv(gym.Env):
         self._toes = sim.toe_positions()
         self._contacts = sim.toe_contacts()
         self._peak = sim.peak_torques
+        self._normal = _row_norms(self._contacts.normal)
         values = (self._body.position, self._body.linear_velocity, self._body.angular_velocity,
                   self._q, self._qdot, self._toes, self._contacts.normal, self._contacts.friction)
-        return all(np.all(np.isfinite(v)) for v in values)
+        # One sum is finite exactly when every value is (the values are far from overflowing).
+        return math.isfinite(sum(float(v.sum()) for v in values))
 
     def _safety_factors(self, legs: np.ndarray) -> tuple[float, float]:
         """Measured S_mu over the loaded stance toes ``legs`` (6,) bool (0 when none is loaded) and
         S_tau over every servo (the torques actually applied); both capped at 1e3."""
-        normal = self._contacts.normal_magnitude[legs]
-        tangential = np.linalg.norm(self._contacts.friction[legs], axis=1)
-        s_mu = float(np.min(self._mu[legs] * normal / np.maximum(tangential, 1e-12))) if legs.any() else 0.0
+        normal = self._normal[legs]
+        friction = self._contacts.friction[legs]
+        tangential = np.sqrt(np.einsum("ij,ij->i", friction, friction))
+        s_mu = float(np.min(self._mu[legs] * normal / np.maximum(tangential, 1e-12))) if len(normal) else 0.0
         s_mu = min(s_mu, 1e3)
         peak = float(self._peak.max())
         s_tau = min(self.hexapod.params.tau_max / peak, 1e3) if peak > 0 else 1e3
         return s_mu, s_tau
 
     def _tilt(self) -> float:
-        relative = self._command.rotation_body_to_world.T @ self._body.rotation_body_to_world
-        return float(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1.0, 1.0)))
+        # trace(R_plan^T R) is the sum of the elementwise product.
+        trace = float(np.vdot(self._command.rotation_body_to_world, self._body.rotation_body_to_world))
+        return math.acos(min(max((trace - 1) / 2, -1.0), 1.0))
 
     def _path_progress(self, position: np.ndarray) -> float:
-        """Fraction of the planned COM path's length up to the point nearest ``position``."""
-        rel = position - self._path_start
-        along = np.einsum("ij,ij->i", rel, self._path) / np.maximum(self._path_length**2, 1e-18)
-        along = np.clip(along, 0.0, 1.0)
-        distance = np.linalg.norm(rel - along[:, None] * self._path, axis=1)
-        i = int(np.argmin(distance))
-        return float((self._path_length[:i].sum() + along[i] * self._path_length[i]) / self._path_total)
+        """Fraction of the planned COM path's length (posture to posture) up to ``position``
+        projected onto the current round's leg of it."""
+        j = int(self.plan.instant_round[self._command.instant]) - 1
+        segment, length = self._path[j], self._path_length[j]
+        along = 0.0 if length < 1e-9 else float(np.dot(position - self._path_start[j], segment)) / length**2
+        along = min(max(along, 0.0), 1.0)
+        return (self._path_before[j] + along * length) / self._path_total
 
     def _observation(self, safe: bool = False) -> np.ndarray:
-        command, body = self._command, self._body
+        command, body, obs = self._command, self._body, np.empty(OBS_SIZE)
         relative = command.rotation_body_to_world.T @ body.rotation_body_to_world
-        rotation_error = 0.5 * np.array([relative[2, 1] - relative[1, 2], relative[0, 2] - relative[2, 0],
-                                         relative[1, 0] - relative[0, 1]])
-        local = np.einsum("lij,lj->li", self._frames, self._contacts.forces) / self.hexapod.params.weight
-        phase = np.zeros(len(PHASES))
-        phase[PHASES.index(command.phase)] = 1.0
-        obs = np.concatenate([body.position - command.com, rotation_error, body.linear_velocity,
-                              body.angular_velocity, self._q.ravel(), self._qdot.ravel(), local.ravel(),
-                              self._contacts.in_contact, command.in_stance,
-                              [self._step / self.controller.n_steps], phase]).astype(np.float32)
+        obs[0:3] = body.position - command.com
+        obs[3:6] = 0.5 * (relative[2, 1] - relative[1, 2]), 0.5 * (relative[0, 2] - relative[2, 0]), \
+            0.5 * (relative[1, 0] - relative[0, 1])
+        obs[6:9] = body.linear_velocity
+        obs[9:12] = body.angular_velocity
+        obs[12:30] = self._q.ravel()
+        obs[30:48] = self._qdot.ravel()
+        local = np.einsum("lij,lj->li", self._frames, self._contacts.forces)
+        obs[48:66] = local.ravel() / self.hexapod.params.weight
+        obs[66:72] = self._contacts.in_contact
+        obs[72:78] = command.in_stance
+        obs[78] = self._step / self.controller.n_steps
+        obs[79:86] = 0.0
+        obs[79 + PHASES.index(command.phase)] = 1.0
         if safe:
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-        return obs
+        return obs.astype(np.float32)
 
     def _info(self, cost: float, terms=(0.0, 0.0, 0.0, 0.0), s_mu: float | None = None,
               s_tau: float | None = None, *, reason: str = "", success: bool = False,
               slip: float = 0.0) -> dict:
         if s_mu is None:
-            loaded = self._command.in_stance & (self._contacts.normal_magnitude >= SLIP_LOAD)
+            loaded = self._command.in_stance & (self._normal >= SLIP_LOAD)
             s_mu, s_tau = self._safety_factors(loaded)
         info = {"reward_progress": terms[0], "reward_slip": terms[1], "reward_torque": terms[2],
                 "reward_effort": terms[3], "cost": cost, "s_mu": s_mu, "s_tau": s_tau,

@@ -22,6 +22,7 @@ contact regions lying on that box.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import tempfile
 import warnings
@@ -99,7 +100,7 @@ def _joint_array(value, name: str) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if array.shape != (N_LEGS, 3):
         raise ValueError(f"{name} must have shape (6, 3) (legs LF..RB x coxa/femur/tibia), got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not math.isfinite(float(array.sum())):  # one sum: cheaper than isfinite on every entry
         raise ValueError(f"{name} contains NaN or inf: {array.tolist()}")
     return array
 
