@@ -33,9 +33,12 @@ import cvxpy as cp
 import numpy as np
 
 from planner import scenarios
+from planner.climb import plan_climb
 from planner.posture import PosturePlanner
 
 TARGET = 0.420  # [s], the paper's Gurobi time for this problem
+WHOLE_TARGET = 0.600  # [s], the target for the whole two-step plan
+PAPER_WHOLE = 1.380  # [s], the paper's total (posture plus 96 force instants)
 
 
 def cvxpy_baseline(form, rel_gap: float, time_limit: float) -> tuple[float, float, str]:
@@ -119,6 +122,24 @@ def main() -> None:
     print(f"\ntarget <= {TARGET * 1e3:.0f} ms (paper, Gurobi): fast path {fast_first * 1e3:.0f} ms to 1 %, "
           f"{fast_opt * 1e3:.0f} ms to proven optimality: "
           f"{'met' if max(fast_first, fast_opt) <= TARGET else 'NOT met'}")
+    whole_plan(args.rounds, args.repeats, baseline=rows[0][2])
+
+
+def whole_plan(rounds: int, repeats: int, baseline: float) -> None:
+    """The whole two-step plan: the posture MICP (fast path) plus the force SOCP at every instant."""
+    times, plan = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        plan = plan_climb(scenarios.obstacle(), rounds, solver="bnb")
+        times.append(time.perf_counter() - start)
+    total = statistics.median(times)
+    print()
+    print(f"whole two-step plan (posture B&B + {plan.n_instants} force instants), median of {repeats}: "
+          f"{total * 1e3:.0f} ms (posture {plan.stats['posture_time'] * 1e3:.0f} ms, forces "
+          f"{plan.stats['force_time'] * 1e3:.0f} ms), status {plan.status}; ratio to the baseline's "
+          f"posture alone {total / baseline:.4f}")
+    print(f"target <= {WHOLE_TARGET * 1e3:.0f} ms (paper, Gurobi: {PAPER_WHOLE * 1e3:.0f} ms): "
+          f"{'met' if total <= WHOLE_TARGET else 'NOT met'}")
 
 
 if __name__ == "__main__":
