@@ -250,11 +250,16 @@ class GaitController:
             return above_end + s * (end - above_end)
         return end  # preload
 
-    def joint_targets(self, step: int, forces) -> np.ndarray:
+    def joint_targets(self, step: int, forces, body_error=None) -> np.ndarray:
         """Servo targets at ``step`` realising ``forces`` (6, 3) [N, wall on toe, world frame] at the
         stance legs (a lifted leg's row is ignored: it exerts none). During ``unload`` and
         ``preload`` the commanded forces blend from those of the phase's first step to ``forces``
-        (module docstring). Returns (6, 3) [rad]."""
+        (module docstring).
+
+        ``body_error`` (3,) [m], the measured minus the planned body position, moves the swing
+        leg's target so that its toe follows its path in the world, not relative to the planned
+        body: otherwise each new foothold lands off by the body's error, the next equilibrium
+        sits further off, and the error grows round after round. Returns (6, 3) [rad]."""
         command = self.command(step)
         forces = np.array(forces, dtype=float)
         forces[~command.in_stance] = 0.0
@@ -265,7 +270,15 @@ class GaitController:
             s = _smooth(command.phase_fraction)
             forces = self._blend_from + s * (forces - self._blend_from)
         self._last_forces = forces
-        return self.targets_for(step, forces)
+        targets = self.targets_for(step, forces)
+        if body_error is not None and command.swing_leg >= 0 and command.phase != "unload":
+            # Off the wall the toe follows its path in the world; once on it (preload), the
+            # correction fades out so that the leg joins the others' stiffness reference smoothly.
+            fade = 1.0 - _smooth(command.phase_fraction) if command.phase == "preload" else 1.0
+            leg = command.swing_leg
+            jacobian = self._kinematics(step)[2][leg]
+            targets[leg] += fade * np.linalg.solve(jacobian, -np.asarray(body_error, dtype=float))
+        return targets
 
     def targets_for(self, step: int, forces) -> np.ndarray:
         """``IK(toe - com) - k^-1 J^T f`` at the planned pose of ``step`` for ``forces`` (6, 3) [N]

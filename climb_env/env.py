@@ -397,7 +397,8 @@ class TwoWallClimbEnv(gym.Env):
         stance_legs = command.in_stance
         self._frames = command.frames
         forces = self.action_to_forces(a)
-        self.sim.set_joint_targets(self.controller.joint_targets(step, forces))
+        body_error = self._body.position - command.com
+        self.sim.set_joint_targets(self.controller.joint_targets(step, forces, body_error))
         self.sim.step()
         previous_toes = self._toes
         previous_mask = self._command.in_stance

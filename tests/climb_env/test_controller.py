@@ -101,3 +101,19 @@ def test_unload_blends_the_swing_leg_to_zero_and_keeps_the_sum(controller):
 def test_bad_timing_is_refused():
     with pytest.raises(ValueError, match="unload"):
         GaitTiming(unload=0.0)
+
+
+def test_swing_toe_follows_its_path_in_the_world_when_the_body_is_off(controller):
+    """With the body 5 mm off its plan, the swing leg's targets put the toe on the planned path in
+    the world (to first order); the stance legs keep the plan's body as their reference."""
+    hexapod, error = controller.hexapod, np.array([0.0, -0.005, -0.004])
+    step = next(s for s in range(controller.n_steps) if controller.command(s).phase == "move")
+    command = controller.command(step)
+    controller.reset(np.zeros((6, 3)))
+    targets = controller.joint_targets(step, np.zeros((6, 3)), error)
+    leg, rotation = command.swing_leg, command.rotation_body_to_world
+    toe = hexapod.forward_kinematics(leg, targets[leg], rotation) + command.com + error
+    np.testing.assert_allclose(toe, command.toes[leg], atol=2e-4)
+    plain = controller.targets_for(step, np.zeros((6, 3)))
+    stance = command.in_stance
+    np.testing.assert_allclose(targets[stance], plain[stance], atol=1e-12)
