@@ -291,6 +291,11 @@ class ClimbSim:
             self._walls.append(body)
         self.terrain = terrain
         self.widen = float(widen)
+        # A state with no contact history: reset() starts from it, so that a reset does not depend
+        # on the episodes before it (Bullet warm-starts its contact solver from cached impulses).
+        if getattr(self, "_clean_state", None) is not None:
+            pb.removeState(self._clean_state, physicsClientId=c)
+        self._clean_state = pb.saveState(physicsClientId=c)
 
     def set_wall_friction(self, mu: float) -> None:
         """Give every wall the friction coefficient ``mu`` with the toes (e.g. to randomise it)."""
@@ -341,6 +346,9 @@ class ClimbSim:
               ramp_time: float = 0.2, release_time: float = 0.1) -> None:
         """Put the robot at a pose and bring the servos to their targets without a jolt.
 
+        The simulation first returns to the state saved when the walls were built (no contact
+        history), so the same reset gives the same run whatever ran before it.
+
         The body is teleported to the pose with the joints at ``joint_angles`` and zero velocity,
         held there by a fixed constraint while the servo targets ramp from ``joint_angles`` to
         ``joint_targets`` and gravity from 0 to g (the preload builds up against the walls before
@@ -368,6 +376,7 @@ class ClimbSim:
             raise ValueError("ramp_time and release_time must be non-negative [s]")
 
         self._remove_hold()
+        pb.restoreState(self._clean_state, physicsClientId=c)
         self.sync()
         orientation = _quaternion_from_matrix(rotation)
         pb.resetBasePositionAndOrientation(self._robot, position.tolist(), orientation, physicsClientId=c)
