@@ -11,7 +11,7 @@ from gymnasium.envs.registration import register, registry
 
 MAX_EPISODE_STEPS = 10_000
 """Time limit of ``TwoWallClimb-v0`` [control steps]; the shipped plans end (success) well before
-it at the default 30 Hz (the 8-round obstacle plan takes about 3,500 steps)."""
+it at the default 30 Hz (the longest, the 8-round obstacle plan, takes 2,271 steps)."""
 
 if "TwoWallClimb-v0" not in registry:
     register(id="TwoWallClimb-v0", entry_point="climb_env.env:TwoWallClimbEnv",

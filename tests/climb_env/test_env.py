@@ -51,7 +51,7 @@ def test_the_expert_climbs_the_steps_to_success(steps_climb):
 
 def test_the_expert_neither_slips_nor_saturates_a_servo(steps_climb):
     u = steps_climb["env"]
-    assert steps_climb["info"]["max_slip"] < 0.010  # loaded stance toes, over the whole climb [m]
+    assert steps_climb["info"]["max_slip"] < 0.006  # loaded stance toes, over the whole climb [m]
     assert steps_climb["peak"] < 0.8 * u.hexapod.params.tau_max
     assert steps_climb["costs"] < 0.02 * steps_climb["steps"]
 
