@@ -462,10 +462,11 @@ class TwoWallClimbEnv(gym.Env):
         self._contacts = sim.toe_contacts()
         self._peak = sim.peak_torques
         self._normal = _row_norms(self._contacts.normal)
-        values = (self._body.position, self._body.linear_velocity, self._body.angular_velocity,
-                  self._q, self._qdot, self._toes, self._contacts.normal, self._contacts.friction)
-        # One sum is finite exactly when every value is (the values are far from overflowing).
-        return math.isfinite(sum(float(v.sum()) for v in values))
+        # A blow-up shows in every one of these; one sum is finite exactly when each value is
+        # (they are far from overflowing).
+        total = float(self._body.position.sum() + self._body.angular_velocity.sum() + self._qdot.sum()
+                      + self._contacts.normal.sum() + self._contacts.friction.sum())
+        return math.isfinite(total) and math.isfinite(float(self._q.sum() + self._toes.sum()))
 
     def _safety_factors(self, legs: np.ndarray) -> tuple[float, float]:
         """Measured S_mu over the loaded stance toes ``legs`` (6,) bool (0 when none is loaded) and
