@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -55,6 +56,7 @@ from climb_env.controller import PHASES, GaitController, GaitTiming
 from climb_env.plan_store import make_plan, shipped_plan
 from climb_env.sim import ClimbSim
 from planner.climb import ClimbPlan
+from planner.errors import UnreachableError
 from planner.force import ForcePlanner
 from planner.robot import N_LEGS, Hexapod
 from planner.stance import Stance
@@ -303,9 +305,16 @@ class TwoWallClimbEnv(gym.Env):
         self.sim.set_body_mass(self._body_mass + self._payload)
         self.sim.set_gains(kp=self._nominal_kp * (1.0 if scale is None else scale), kd=SERVO_DAMPING)
         self.controller = self._controller(widen)
-
+        try:
+            q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))  # IK of the executed toes
+        except UnreachableError as err:
+            warnings.warn(f"the randomised wall gap (+{2 * widen:.4f} m) puts a start toe out of reach "
+                          f"({err}); this episode uses the planned gap", stacklevel=2)
+            self.sim.set_terrain(terrain, widen=0.0)
+            self._widen = 0.0
+            self.controller = self._controller(0.0)
+            q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))
         plan = self.controller.plan
-        q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))  # IK of the executed toes
         stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool),
                         self._mu, plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
                         self._payload)
@@ -398,7 +407,13 @@ class TwoWallClimbEnv(gym.Env):
         self._frames = command.frames
         forces = self.action_to_forces(a)
         body_error = self._body.position - command.com
-        self.sim.set_joint_targets(self.controller.joint_targets(step, forces, body_error))
+        try:
+            targets = self.controller.joint_targets(step, forces, body_error)
+        except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach
+            self._command = command
+            reason = f"kinematics: no servo targets at step {step}: {err}"
+            return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
+        self.sim.set_joint_targets(targets)
         self.sim.step()
         previous_toes = self._toes
         previous_mask = self._command.in_stance
