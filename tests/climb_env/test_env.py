@@ -269,3 +269,21 @@ def test_rgb_array_render_gives_an_image():
     image = env.render()
     env.close()
     assert image.shape == (240, 320, 3) and image.dtype == np.uint8 and image.std() > 5
+
+
+def test_mu_override_and_an_explicit_plan():
+    import pybullet as pb
+
+    from climb_env.plan_store import shipped_plan
+    from climb_env.sim import TOE_FRICTION
+
+    plan = shipped_plan("parallel")
+    env = gym.make("TwoWallClimb-v0", plan=plan, mu=0.7)
+    u = env.unwrapped
+    env.reset(seed=0)
+    assert u.plan is plan
+    for wall in u.sim.wall_ids:
+        friction = pb.getDynamicsInfo(wall, -1, physicsClientId=u.sim.client_id)[1]
+        assert friction * TOE_FRICTION == pytest.approx(0.7)
+    assert u.measured_stance().mu == pytest.approx(np.full(6, 0.7))
+    env.close()
