@@ -152,6 +152,7 @@ class GaitController:
         """Control steps from the start of the plan to the end of the settle phase."""
         self._segment_of_step = np.concatenate([np.full(s.steps, i) for i, s in enumerate(self.segments)])
         self._cache: dict[int, tuple[Command, np.ndarray, np.ndarray]] = {}
+        self._swing_inverse: dict[int, np.ndarray] = {}  # inverse Jacobian of the swing leg per step
         self.reset(np.zeros((N_LEGS, 3)))
 
     # --- the schedule -------------------------------------------------------------------
@@ -275,9 +276,10 @@ class GaitController:
             # Off the wall the toe follows its path in the world; once on it (preload), the
             # correction fades out so that the leg joins the others' stiffness reference smoothly.
             fade = 1.0 - _smooth(command.phase_fraction) if command.phase == "preload" else 1.0
-            leg = command.swing_leg
-            jacobian = self._kinematics(step)[2][leg]
-            targets[leg] += fade * np.linalg.solve(jacobian, -np.asarray(body_error, dtype=float))
+            leg, inverse = command.swing_leg, self._swing_inverse.get(step)
+            if inverse is None:
+                inverse = self._swing_inverse[step] = np.linalg.inv(self._kinematics(step)[2][leg])
+            targets[leg] -= fade * (inverse @ np.asarray(body_error, dtype=float))
         return targets
 
     def targets_for(self, step: int, forces) -> np.ndarray:

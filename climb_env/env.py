@@ -477,6 +477,7 @@ class TwoWallClimbEnv(gym.Env):
         self._contacts = sim.toe_contacts()
         self._peak = sim.peak_torques
         self._normal = _row_norms(self._contacts.normal)
+        self._tangential = _row_norms(self._contacts.friction)
         # A blow-up shows in every one of these; one sum is finite exactly when each value is
         # (they are far from overflowing).
         total = float(self._body.position.sum() + self._body.angular_velocity.sum() + self._qdot.sum()
@@ -486,11 +487,11 @@ class TwoWallClimbEnv(gym.Env):
     def _safety_factors(self, legs: np.ndarray) -> tuple[float, float]:
         """Measured S_mu over the loaded stance toes ``legs`` (6,) bool (0 when none is loaded) and
         S_tau over every servo (the torques actually applied); both capped at 1e3."""
-        normal = self._normal[legs]
-        friction = self._contacts.friction[legs]
-        tangential = np.sqrt(np.einsum("ij,ij->i", friction, friction))
-        s_mu = float(np.min(self._mu[legs] * normal / np.maximum(tangential, 1e-12))) if len(normal) else 0.0
-        s_mu = min(s_mu, 1e3)
+        # Plain floats: numpy's per-call cost dominates on at most six toes.
+        ratios = [mu * n / max(t, 1e-12) for used, mu, n, t in
+                  zip(legs.tolist(), self._mu.tolist(), self._normal.tolist(), self._tangential.tolist())
+                  if used]
+        s_mu = min(min(ratios), 1e3) if ratios else 0.0
         peak = float(self._peak.max())
         s_tau = min(self.hexapod.params.tau_max / peak, 1e3) if peak > 0 else 1e3
         return s_mu, s_tau
