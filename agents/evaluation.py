@@ -233,16 +233,17 @@ def plot_comparison(summaries: Sequence[EvaluationSummary], path: str | Path) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    labels = [f"{s.name}\n{'+ filter' if s.safety_filter else ''}" for s in summaries]
+    labels = [f"{s.name}{' + filter' if s.safety_filter else ''}" for s in summaries]
     colors = ["tab:green" if s.safety_filter else "tab:blue" for s in summaries]
     panels = [("success rate", [s.success_rate for s in summaries]),
               ("height climbed [m]", [s.mean_height_climbed for s in summaries]),
               ("falls / episode", [s.falls / s.episodes for s in summaries]),
               ("steps with cost (fraction)", [s.cost_steps / max(s.steps, 1) for s in summaries])]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6))
-    for ax, (title, values) in zip(axes, panels):
+    width = max(4.0, 0.45 * len(summaries) + 1.5)  # per panel [inch]: room for every bar's label
+    fig, axes = plt.subplots(2, 2, figsize=(2 * width, 8.0))
+    for ax, (title, values) in zip(axes.ravel(), panels):
         ax.bar(range(len(values)), values, color=colors)
-        ax.set_xticks(range(len(values)), labels, fontsize=8)
+        ax.set_xticks(range(len(values)), labels, fontsize=8, rotation=60, ha="right")
         ax.set_title(title)
     scenario = summaries[0].scenario if summaries else ""
     fig.suptitle(f"TwoWallClimb-v0, scenario {scenario}: blue without, green with the safety filter")

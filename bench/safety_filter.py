@@ -3,8 +3,9 @@
     python bench/safety_filter.py [--scenario steps] [--steps 600]
 
 Runs the same seeded episode three times: bare (the expert's action straight into the env), and
-through the SafetyFilter with two kinds of proposals: the expert's (already safe, so mostly the
-cheap equilibrium projection) and the expert's plus noise (outside the safe set: the SOCP runs).
+through the SafetyFilter with two kinds of proposals: the expert's (on the edge of the S_mu = 1.8
+cone, so float32 rounding often sends them through the SOCP rather than the cheap equilibrium
+projection) and the expert's plus noise (outside the safe set: the SOCP runs).
 The filter's cost is its own timer (stance readout + projection + conversion), the bare step is
 ``env.step``. Target (issue 5): <= 0.3 ms per step and <= 30 % of a bare step.
 """
@@ -59,7 +60,7 @@ def main() -> None:
     bare = run(args.scenario, args.steps, None)
     print(f"scenario {args.scenario}, {args.steps} steps per run (medians)")
     print(f"bare env.step (expert action):           {1e3 * bare['step']:.3f} ms")
-    cases = (("expert proposals (already safe)", 0.0), (f"expert + noise {args.noise}", args.noise))
+    cases = (("expert's proposals", 0.0), (f"expert + noise {args.noise}", args.noise))
     for label, noise in cases:
         result = run(args.scenario, args.steps, noise)
         ratio = result["filter"] / bare["step"]
