@@ -25,7 +25,12 @@ Keys added to ``info`` at every step:
 ``filter_time``        wall time of the filter on this step [s]
 ====================== =====================================================================
 
-A lifted leg's action entries are ignored by the environment; the filter leaves them as proposed.
+The safe forces must also fit the action's force range (a normal force above its maximum is rare
+but happens); when the projection leaves it, the filter projects again from the clipped forces
+(see :data:`RANGE_ROUNDS`). A lifted leg's action entries are ignored by the environment; the
+filter leaves them as proposed. The stance is the one ``measured_stance()`` reports, whose mask
+is the last executed step's: on the one step where a leg lifts or lands it differs from the
+mask the action is applied with.
 """
 
 from __future__ import annotations
