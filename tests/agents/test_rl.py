@@ -53,3 +53,17 @@ def test_ppo_starts_from_behaviour_cloning(tmp_path, short_env, short):
 def test_only_ppo_starts_from_a_policy():
     with pytest.raises(ValueError, match="only PPO"):
         RLConfig(algorithm="sac", init_from="bc.zip")
+
+
+@pytest.mark.slow
+def test_training_inside_the_filter_falls_far_less_often(tmp_path, short):
+    """The same PPO budget with and without the filter (S_mu = 2.5): falls per training step."""
+    falls = {}
+    for on in (False, True):
+        config = RLConfig(algorithm="ppo", env=short.replace(safety_filter=on, s_mu=2.5),
+                          total_timesteps=2048, n_steps=512, checkpoint_every=0,
+                          run_dir=str(tmp_path / str(on)))
+        safety = train_rl(config).safety
+        falls[on] = safety["falls"] / safety["steps"]
+    assert falls[False] > 0.1  # an untrained policy slips a toe within a few steps
+    assert falls[True] < 0.1 * falls[False]
