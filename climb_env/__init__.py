@@ -16,3 +16,7 @@ it at the default 30 Hz (the longest, the 8-round obstacle plan, takes 2,271 ste
 if "TwoWallClimb-v0" not in registry:
     register(id="TwoWallClimb-v0", entry_point="climb_env.env:TwoWallClimbEnv",
              max_episode_steps=MAX_EPISODE_STEPS)
+
+from climb_env.safety_filter import SafetyFilter  # noqa: E402  (after registration: it imports the env)
+
+__all__ = ["MAX_EPISODE_STEPS", "SafetyFilter"]
