@@ -63,7 +63,10 @@ from planner.stance import Stance
 from planner.terrain import Terrain
 
 NORMAL_FORCE_RANGE = (0.0, 160.0)
-"""Normal force an action entry of -1 and +1 asks for [N] (the plans use up to ≈ 120 N)."""
+"""Normal force an action entry of -1 and +1 asks for [N]. The plans mostly stay below ≈ 120 N, but
+the force planner's optimum at the first push of a round reaches 160-190 N, and its re-solve at a
+measured six-leg stance up to ≈ 260 N; the expert is bounded to this range (see
+:meth:`TwoWallClimbEnv.expert_action`)."""
 TANGENT_FORCE_MAX = 80.0
 """Tangential force an action entry of ±1 asks for, per tangent [N]."""
 PROGRESS_REWARD = 10.0
@@ -247,7 +250,9 @@ class TwoWallClimbEnv(gym.Env):
         self.force_planner = ForcePlanner(self.hexapod, s_mu=plan.s_mu_target,
                                           normal_weight=plan.stats.get("normal_weight", 0.1),
                                           min_s_tau=plan.stats.get("min_s_tau", 1.0),
-                                          min_normal_force=EXPERT_MIN_NORMAL_FORCE)
+                                          min_normal_force=EXPERT_MIN_NORMAL_FORCE,
+                                          max_normal_force=NORMAL_FORCE_RANGE[1],
+                                          max_tangent_force=TANGENT_FORCE_MAX)
         self.timing = timing if timing is not None else GaitTiming()
         self.sim = ClimbSim(self.terrain, plan.params, time_step=1.0 / (control_hz * substeps),
                             substeps=substeps, gui=render_mode == "human")
@@ -371,6 +376,13 @@ class TwoWallClimbEnv(gym.Env):
 
     def expert_action(self) -> np.ndarray:
         """The force planner's forces at the measured stance, in action units, (18,) float32.
+
+        The planner solves within the action's box (:data:`NORMAL_FORCE_RANGE`,
+        :data:`TANGENT_FORCE_MAX`), so the action is its balanced set exactly. Clipping an unbounded
+        optimum instead (normals up to ≈ 260 N at a six-leg stance) leaves a net force: on angled
+        walls the clipped normals' sideways components no longer cancel the friction that holds
+        the body against them (≈ 25 N at 10 deg), the body drifts along y during the preload and
+        the stance toes slide at the next push.
 
         When the planner finds none there (or the state is not a valid stance), the plan's forces
         of the current instant.

@@ -7,6 +7,7 @@ The paper's problem, in force space (the gauge-free form, DESIGN §4)::
                 |J_i^T f_i| <= S_tau_inv tau_max,  0 <= S_tau_inv <= 1
                 n_i^T f_i >= f_min
                 ||f_i - (n_i^T f_i) n_i|| <= (mu / S_mu) n_i^T f_i
+                n_i^T f_i <= f_n_max,  |t_ij^T f_i| <= f_t_max       (optional, default off)
 
 Tuning the weight: ``w = normal_weight / (m g)``, so ``normal_weight`` says how much S_tau_inv one
 robot weight of extra total normal force is worth. With w = 0.01 N^-1 unscaled the normal term
@@ -19,10 +20,18 @@ prints S_tau and the total normal force against normal_weight on the nominal sta
 The linear objective alone has many optima (tangential forces are free along a face of the
 set); the tiny tie-break ``regularization`` term picks the least-force one so that the forces are
 unique and continuous from one instant to the next. Set it to 0 for the paper's problem as is.
+
+The optional bounds ``max_normal_force`` and ``max_tangent_force`` (a box in each contact frame)
+are not the paper's: they keep the forces inside what a command interface can express. The
+optimum often pushes a toe far into its wall (up to ≈ 260 N where the legs' torque costs little),
+and a command that clips such a set afterwards is no longer in equilibrium: on angled walls the
+normals' sideways components no longer cancel the friction that holds them (TwoWallClimb-v0's
+expert, whose action saturates at 160 N).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,23 +95,36 @@ class ForcePlanner:
         min_s_tau: least torque safety factor, the bound ``S_tau_inv <= 1 / min_s_tau`` (paper: 1).
         regularization: tie-break weight rho on sum ||f / mg||^2 (0 for the paper's problem).
         min_normal_force: f_min, least normal force at a stance toe [N] (paper: 0).
+        max_normal_force: largest normal force at a stance toe [N] (paper: none, ``inf``).
+        max_tangent_force: largest magnitude of each tangential component (t1, t2) of a stance
+            toe's force [N] (paper: none, ``inf``).
     """
 
     def __init__(self, hexapod: Hexapod | None = None, s_mu: float = DEFAULT_S_MU,
                  normal_weight: float = 0.1, min_s_tau: float = 1.0, regularization: float = 1e-3,
-                 min_normal_force: float = 0.0) -> None:
+                 min_normal_force: float = 0.0, max_normal_force: float = math.inf,
+                 max_tangent_force: float = math.inf) -> None:
         for name, value, low in (("s_mu", s_mu, 1.0), ("min_s_tau", min_s_tau, 1.0),
                                  ("normal_weight", normal_weight, 0.0),
                                  ("regularization", regularization, 0.0),
                                  ("min_normal_force", min_normal_force, 0.0)):
             if not np.isfinite(value) or value < low:
                 raise InvalidInputError(f"{name} must be a number >= {low}, got {value}")
+        for name, value in (("max_normal_force", max_normal_force), ("max_tangent_force", max_tangent_force)):
+            if math.isnan(value) or value <= 0:
+                raise InvalidInputError(f"{name} must be a positive number of newtons (or inf for no bound), "
+                                        f"got {value}")
+        if max_normal_force < min_normal_force:
+            raise InvalidInputError(f"max_normal_force ({max_normal_force} N) is below min_normal_force "
+                                    f"({min_normal_force} N); no force meets both")
         self.hexapod = hexapod if hexapod is not None else Hexapod()
         self.s_mu = float(s_mu)
         self.normal_weight = float(normal_weight)
         self.min_s_tau = float(min_s_tau)
         self.regularization = float(regularization)
         self.min_normal_force = float(min_normal_force)
+        self.max_normal_force = float(max_normal_force)
+        self.max_tangent_force = float(max_tangent_force)
         self._problems: dict[tuple[bool, ...], tuple[ContactRows, ClarabelProblem]] = {}
 
     @property
@@ -110,15 +132,28 @@ class ForcePlanner:
         """The paper's w [1/N]."""
         return self.normal_weight / self.hexapod.params.weight
 
+    def _bound_columns(self, n: int) -> np.ndarray:
+        """Force columns of the optional bound rows, one row each: f_n <= max (n rows), then
+        +-f_t1, +-f_t2 <= max (4n rows), each group only when its bound is finite."""
+        groups = []
+        if math.isfinite(self.max_normal_force):
+            groups.append(3 * np.arange(n))
+        if math.isfinite(self.max_tangent_force):
+            groups.append(np.repeat(3 * np.arange(n)[:, None] + [1, 2], 2, axis=1).ravel())
+        return np.concatenate(groups) if groups else np.zeros(0, dtype=int)
+
     def _problem(self, stance: Stance) -> tuple[ContactRows, ClarabelProblem]:
         key = tuple(stance.in_stance)
         cached = self._problems.get(key)
         if cached is None:
             n = len(stance.legs)
-            rows = ContactRows(n, extra_cols=1, extra_rows=1)  # S_tau_inv; S_tau_inv <= bound
+            columns = self._bound_columns(n)
+            # S_tau_inv; S_tau_inv <= bound; then the optional force bounds.
+            rows = ContactRows(n, extra_cols=1, extra_rows=1 + len(columns))
             pattern = rows.pattern()
             pattern[rows.torques, -1] = True
-            pattern[rows.extra, -1] = True
+            pattern[rows.extra[0], -1] = True
+            pattern[rows.extra[1:], columns] = True
             scale = self.regularization / self.hexapod.params.weight**2
             p_diagonal = np.concatenate([np.full(3 * n, scale), [0.0]])
             cached = rows, ClarabelProblem(pattern, rows.cones(), p_diagonal)
@@ -128,8 +163,15 @@ class ForcePlanner:
     def _data(self, rows: ContactRows, mats: StanceMatrices) -> tuple[np.ndarray, ...]:
         a, b = rows.fill(mats, mats.friction / self.s_mu, 0.0, self.min_normal_force)
         a[rows.torques, -1] = -self.hexapod.params.tau_max  # |tau| <= S_tau_inv tau_max
-        a[rows.extra, -1] = 1.0
-        b[rows.extra] = 1.0 / self.min_s_tau
+        a[rows.extra[0], -1] = 1.0
+        b[rows.extra[0]] = 1.0 / self.min_s_tau
+        columns = self._bound_columns(rows.n)
+        n_normal = rows.n if math.isfinite(self.max_normal_force) else 0
+        signs = np.ones(len(columns))
+        signs[n_normal + 1::2] = -1.0  # the tangent rows alternate +f_t, -f_t
+        a[rows.extra[1:], columns] = signs
+        b[rows.extra[1:]] = np.where(np.arange(len(columns)) < n_normal, self.max_normal_force,
+                                     self.max_tangent_force)
         q = np.zeros(rows.nx)
         q[0:3 * rows.n:3] = -self.weight
         q[-1] = 1.0
@@ -146,7 +188,7 @@ class ForcePlanner:
         if solution.solved:
             return self._found(stance, mats, solution)
         relaxed = b.copy()
-        relaxed[rows.extra] = 1e3  # let S_tau_inv exceed its bound: is it torque or friction?
+        relaxed[rows.extra[0]] = 1e3  # let S_tau_inv exceed its bound: is it torque or friction?
         probe = problem.solve(a, relaxed, q)
         reason = self._reason(mats, solution, probe)
         zeros = np.zeros((N_LEGS, 3))
@@ -165,9 +207,14 @@ class ForcePlanner:
                     f"torques up to {probe.x[-1] * tau_max:.1f} N m, S_tau = {s_tau:.2f} < {self.min_s_tau}"
                     f" (tau_max = {tau_max} N m); change the posture or lower S_mu")
         legs = ", ".join(LEG_NAMES[i] for i in mats.legs)
+        bounds, widen = "", ""
+        if math.isfinite(self.max_normal_force) or math.isfinite(self.max_tangent_force):
+            bounds = (f" and the force bounds (f_n <= {self.max_normal_force:g} N, |f_t| <= "
+                      f"{self.max_tangent_force:g} N per tangent)")
+            widen = ", widen the force bounds"
         return (f"friction: no forces on the stance legs ({legs}) balance the load inside the friction "
-                f"cone mu/S_mu = {cone} at any torque; raise mu, lower S_mu ({self.s_mu}) or change "
-                "the posture")
+                f"cone mu/S_mu = {cone}{bounds} at any torque; raise mu, lower S_mu ({self.s_mu}){widen} "
+                "or change the posture")
 
     def _found(self, stance: Stance, mats: StanceMatrices, solution: Solution) -> ForceResult:
         legs, n = mats.legs, len(mats.legs)

@@ -11,6 +11,7 @@ import pytest
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
 from climb_env.env import NORMAL_FORCE_RANGE, OBS_SIZE, TANGENT_FORCE_MAX, TwoWallClimbEnv
 from planner import scenarios
+from planner.socp import StanceMatrices
 
 REWARD_TERMS = ("reward_progress", "reward_slip", "reward_torque", "reward_effort")
 
@@ -155,6 +156,29 @@ def test_expert_is_the_force_planner_at_the_measured_stance():
     np.testing.assert_allclose(forces[stance.in_stance], result.forces[stance.in_stance], atol=1e-3)
     # Equilibrium: the walls carry the robot's weight.
     assert forces.sum(axis=0)[2] == pytest.approx(u.hexapod.params.weight, rel=1e-3)
+    env.close()
+
+
+def test_the_expert_action_is_a_balanced_force_set_as_executed():
+    # The shipped angled plan's six-leg stances at a round's first push ask for the most normal
+    # force; whatever the expert asks must survive the action's box, so the executed forces still
+    # balance the load at the measured stance (clipping them leaves a net sideways force).
+    env = gym.make("TwoWallClimb-v0", scenario="angled")
+    u = env.unwrapped
+    env.reset(seed=0)
+    largest, push = 0.0, u.controller.instant_start(6)
+    for _ in range(push + 3):
+        stance = u.measured_stance()
+        action = u.expert_action()
+        forces = u.action_to_forces(action)
+        if u.force_planner.solve(stance).found:
+            mats = StanceMatrices.of(u.hexapod, stance)
+            wrench = mats.equilibrium @ mats.to_local(forces).ravel() + mats.load
+            np.testing.assert_allclose(wrench[:3], 0.0, atol=1e-3 * u.hexapod.params.weight)
+            np.testing.assert_allclose(wrench[3:], 0.0, atol=1e-3 * u.hexapod.params.weight)
+            largest = max(largest, float(np.abs(action).max()))
+        env.step(action)
+    assert largest > 0.99  # the bound was reached: the test exercised it
     env.close()
 
 

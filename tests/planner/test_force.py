@@ -90,6 +90,34 @@ def test_normal_weight_trades_torque_for_friction_margin():
     assert capped.s_tau >= 2.0 * (1 - 1e-6)
 
 
+@pytest.mark.parametrize("lifted", [None, 2])
+def test_force_bounds_hold_and_keep_every_other_constraint(rng, lifted):
+    hexapod = Hexapod()
+    free = ForcePlanner(hexapod, normal_weight=1.0)
+    for _ in range(3):
+        stance = perturbed_stance(hexapod, rng, lifted)
+        unbounded = free.solve(stance)
+        assert unbounded.found, unbounded.reason
+        top = 0.8 * unbounded.forces_local[:, 0].max()  # below the optimum's largest push: binding
+        tangent = 0.9 * np.abs(unbounded.forces_local[:, 1:]).max()
+        bounded = ForcePlanner(hexapod, normal_weight=1.0, max_normal_force=top,
+                               max_tangent_force=tangent).solve(stance)
+        assert bounded.found, bounded.reason
+        check_physics(hexapod, stance, bounded)
+        assert bounded.forces_local[:, 0].max() <= top * (1 + 1e-6)
+        assert np.abs(bounded.forces_local[:, 1:]).max() <= tangent * (1 + 1e-6)
+        assert bounded.forces_local[:, 0].max() == pytest.approx(top, rel=1e-4)
+
+
+def test_force_bounds_that_cannot_carry_the_weight_are_an_infeasible_result():
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod)
+    # Six toes inside mu/S_mu cones with f_n <= 5 N carry at most 6 * 5 / 1.8 N < m g.
+    result = ForcePlanner(hexapod, max_normal_force=5.0).solve(stance)
+    assert not result.found
+    assert "force bounds" in result.reason
+
+
 def test_low_friction_is_an_infeasible_result_with_a_reason():
     hexapod = Hexapod()
     result = ForcePlanner(hexapod).solve(nominal_stance(hexapod, mu=0.1))
@@ -126,5 +154,11 @@ def test_bad_stances_raise_errors_that_say_what_to_change(change, match):
 def test_bad_planner_settings_raise():
     with pytest.raises(InvalidInputError, match="s_mu"):
         ForcePlanner(s_mu=0.5)
+    with pytest.raises(InvalidInputError, match="max_normal_force"):
+        ForcePlanner(max_normal_force=0.0)
+    with pytest.raises(InvalidInputError, match="below min_normal_force"):
+        ForcePlanner(min_normal_force=20.0, max_normal_force=10.0)
+    with pytest.raises(InvalidInputError, match="max_tangent_force"):
+        ForcePlanner(max_tangent_force=float("nan"))
     with pytest.raises(InvalidInputError, match="Stance"):
         ForcePlanner().solve("not a stance")
