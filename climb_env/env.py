@@ -353,25 +353,35 @@ class TwoWallClimbEnv(gym.Env):
     def action_to_forces(self, action) -> np.ndarray:
         """The forces an action asks for: wall on toe, world frame, (6, 3) [N].
 
-        Uses the contact frames of the current instant's footholds; entries are clipped to [-1, 1].
+        Uses the contact frames of the footholds the next step applies it at; entries are clipped
+        to [-1, 1].
         """
         a = np.minimum(np.maximum(np.asarray(action, dtype=float).reshape(3 * N_LEGS), -1.0), 1.0)
         local = (a * self._action_scale + self._action_offset).reshape(N_LEGS, 3)
-        return np.einsum("lij,li->lj", self._frames, local)
+        return np.einsum("lij,li->lj", self._upcoming().frames, local)
 
     def forces_to_action(self, forces) -> np.ndarray:
         """The action asking for ``forces`` (6, 3) [N, world frame], clipped to [-1, 1], (18,) float32."""
         forces = np.asarray(forces, dtype=float)
         if forces.shape != (N_LEGS, 3):
             raise ValueError(f"forces must have shape (6, 3) (wall on toe, world frame), got {forces.shape}")
-        local = np.einsum("lij,lj->li", self._frames, forces).reshape(3 * N_LEGS)
+        local = np.einsum("lij,lj->li", self._upcoming().frames, forces).reshape(3 * N_LEGS)
         return np.clip((local - self._action_offset) / self._action_scale, -1.0, 1.0).astype(np.float32)
 
+    def _upcoming(self):
+        """The command the next action is applied with (the last one once the schedule is done).
+
+        The expert, the safety filter and the action's frames must use its stance mask, not the
+        one of the step just executed: on the step a leg lifts or lands the two differ.
+        """
+        return self.controller.command(min(self._step, self.controller.n_steps - 1))
+
     def measured_stance(self) -> Stance:
-        """The stance as measured now: toes, body pose and joint angles from the simulator, the
-        current stance mask, the footholds' normals and the walls' friction (known to the robot)."""
-        body = self._body
-        return Stance(self._toes, self._command.normals, self._q, self._command.in_stance, self._mu,
+        """The stance as measured now: toes, body pose and joint angles from the simulator, with
+        the stance mask and footholds' normals the next action is applied with, and the walls'
+        friction (known to the robot)."""
+        body, upcoming = self._body, self._upcoming()
+        return Stance(self._toes, upcoming.normals, self._q, upcoming.in_stance, self._mu,
                       body.position, body.rotation_body_to_world, self._payload)
 
     def expert_action(self) -> np.ndarray:
@@ -394,7 +404,7 @@ class TwoWallClimbEnv(gym.Env):
         except ValueError:  # a non-finite measurement: the episode is ending anyway
             forces = None
         if forces is None:
-            forces = self.controller.plan.forces[self._command.instant]
+            forces = self.controller.plan.forces[self._upcoming().instant]
         return self.forces_to_action(forces)
 
     # --- stepping -------------------------------------------------------------------------
@@ -535,7 +545,7 @@ class TwoWallClimbEnv(gym.Env):
         local = np.einsum("lij,lj->li", self._frames, self._contacts.forces)
         obs[48:66] = local.ravel() / self.hexapod.params.weight
         obs[66:72] = self._contacts.in_contact
-        obs[72:78] = command.in_stance
+        obs[72:78] = self._upcoming().in_stance  # the legs whose entries the next action uses
         obs[78] = self._step / self.controller.n_steps
         obs[79:86] = 0.0
         obs[79 + PHASES.index(command.phase)] = 1.0

@@ -114,11 +114,9 @@ def test_malformed_actions_are_rejected(env):
 
 
 def test_random_agent_falls_less_often_with_the_filter():
-    """The same random proposals on the same seeded episodes: the filter keeps the robot up.
-
-    With the paper's S_mu = 1.8 a random agent's jumping forces still slip a toe within a few
-    hundred steps in simulation; S_mu = 2.5 leaves room for the simulated forces' deviations."""
-    config = EnvConfig(scenario="steps", s_mu=2.5, max_episode_steps=200)
+    """The same random proposals on the same seeded episodes, at the paper's S_mu = 1.8: the filter
+    keeps the robot up more often (without it every episode falls)."""
+    config = EnvConfig(scenario="steps", s_mu=1.8, max_episode_steps=200)
     bare = evaluate(RandomAgent(seed=1), episodes=3, seed=0, filter=False, env_config=config).summary
     filtered = evaluate(RandomAgent(seed=1), episodes=3, seed=0, filter=True, env_config=config).summary
     assert bare.falls == 3
