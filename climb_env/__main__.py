@@ -155,6 +155,15 @@ def compare_plan(args: argparse.Namespace) -> int:
     return 0 if info.get("is_success") else 1
 
 
+def validate_feasibility(args: argparse.Namespace) -> int:
+    from climb_env.feasibility_check import summary, validate
+    from planner.feasibility import FeasibilityGrid
+
+    points = validate(FeasibilityGrid.load(args.grid), count=args.samples, seed=args.seed)
+    print(summary(points))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m climb_env", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -178,6 +187,13 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--speed", type=float, default=4.0, help="playback speed-up of the GIF")
         else:
             p.add_argument("--plot", default="compare_plan.png", help="write the torque / mu_c plot here")
+    text = "run the expert on sampled points of a feasibility grid and compare with the planner's labels"
+    p_check = sub.add_parser("validate-feasibility", help=text, description=text)
+    p_check.add_argument("--grid", default="docs/feasibility.json",
+                         help="a grid written by `python -m planner feasibility --save`")
+    p_check.add_argument("--samples", type=int, default=12, help="grid points to simulate")
+    p_check.add_argument("--seed", type=int, default=0, help="sampling and reset seed")
+    p_check.set_defaults(run=validate_feasibility)
     args = parser.parse_args(argv)
     return args.run(args)
 

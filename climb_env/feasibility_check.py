@@ -53,22 +53,22 @@ def run_expert(plan: ClimbPlan, mu: float, seed: int = 0, max_steps: int = 20_00
 
 
 def sample_points(grid: FeasibilityGrid, count: int, rng: np.random.Generator) -> list[tuple[int, int]]:
-    """Up to ``count`` grid indices, split between success and force-failure points, near the boundary
-    first (where a label is most likely wrong) and then at random."""
+    """Up to ``count`` grid indices, half success and half force-failure points: about half of each
+    from the boundary between the two (where a label is most likely wrong), the rest at random."""
     chosen: list[tuple[int, int]] = []
+    share = max(1, count // 2)
     for label in (SUCCESS, FORCE_FAILURE):
-        cells = np.argwhere(grid.labels == label)
-        if not len(cells):
-            continue
-        boundary = [tuple(c) for c in cells
+        cells = [tuple(c) for c in np.argwhere(grid.labels == label)]
+        boundary = [c for c in cells
                     if any(0 <= c[1] + d < grid.labels.shape[1] and grid.labels[c[0], c[1] + d] != label
                            for d in (-1, 1))]
-        rest = [tuple(c) for c in cells if tuple(c) not in boundary]
-        share = count // 2
-        picks = boundary[:: max(1, len(boundary) // max(1, share // 2))][: share // 2]
-        if rest:
+        rest = [c for c in cells if c not in boundary]
+        from_boundary = min(len(boundary), max(1, share // 2))
+        picks = [boundary[k] for k in np.linspace(0, len(boundary) - 1, from_boundary).round().astype(int)]
+        picks = list(dict.fromkeys(picks))
+        if rest and len(picks) < share:
             extra = rng.choice(len(rest), min(share - len(picks), len(rest)), replace=False)
-            picks += [rest[i] for i in extra]
+            picks += [rest[k] for k in extra]
         chosen += picks
     return chosen
 
