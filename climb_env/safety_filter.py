@@ -25,12 +25,12 @@ Keys added to ``info`` at every step:
 ``filter_time``        wall time of the filter on this step [s]
 ====================== =====================================================================
 
-The safe forces must also fit the action's force range (a normal force above its maximum is rare
-but happens); when the projection leaves it, the filter projects again from the clipped forces
-(see :data:`RANGE_ROUNDS`). A lifted leg's action entries are ignored by the environment; the
-filter leaves them as proposed. The stance is the one ``measured_stance()`` reports, whose mask
-is the last executed step's: on the one step where a leg lifts or lands it differs from the
-mask the action is applied with.
+The safe forces must also fit the action's force range, so the projection includes it as a box
+on each toe's force (:data:`climb_env.env.NORMAL_FORCE_RANGE`, :data:`climb_env.env.TANGENT_FORCE_MAX`):
+the result is the nearest safe action, never a safe force set clipped afterwards (which would no
+longer balance the load). A lifted leg's action entries are ignored by the environment; the
+filter leaves them as proposed. The stance is the one ``measured_stance()`` reports, with the
+stance mask the action will be applied with.
 """
 
 from __future__ import annotations
@@ -42,16 +42,11 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
+from climb_env.env import NORMAL_FORCE_RANGE, TANGENT_FORCE_MAX
 from planner.force import DEFAULT_S_MU
 from planner.projection import DEFAULT_MIN_NORMAL_FORCE, ForceProjector, ProjectionResult
 
 logger = logging.getLogger(__name__)
-
-RANGE_ROUNDS = 3
-"""Extra projections when the safe forces leave the action's force range (rare: a normal force
-above its maximum). Each starts from the clipped forces reflected across the range's edge; one
-usually lands inside both sets (then near, though not provably nearest, to the proposal)."""
-
 
 class SafetyFilter(gym.ActionWrapper):
     """Projects each proposed action of a ``TwoWallClimb-v0`` environment onto the safe force set.
@@ -80,6 +75,7 @@ class SafetyFilter(gym.ActionWrapper):
         self.s_mu = float(s_mu)
         self.s_tau = float(s_tau)
         self.min_normal_force = float(min_normal_force)
+        self._min_normal = max(self.min_normal_force, NORMAL_FORCE_RANGE[0])
         self.projector = ForceProjector(base.hexapod)
         self._report: dict[str, Any] = {}
         self._low = self.action_space.low
@@ -104,16 +100,9 @@ class SafetyFilter(gym.ActionWrapper):
         try:
             stance = base.measured_stance()
             forces = np.asarray(base.action_to_forces(proposed), dtype=float)
-            result = self.projector.project(stance, forces, self.s_mu, self.s_tau, self.min_normal_force)
+            result = self.projector.project(stance, forces, self.s_mu, self.s_tau, self._min_normal,
+                                            NORMAL_FORCE_RANGE[1], TANGENT_FORCE_MAX)
             safe, applied, clipped = self._to_action(result, proposed, stance.in_stance)
-            for _ in range(RANGE_ROUNDS):
-                if not clipped or not result.feasible:
-                    break
-                # Project again from the clipped forces pushed as far beyond the range's edge as the
-                # safe forces were outside it (a reflection): it lands on the edge, inside both sets.
-                target = 2.0 * applied - result.forces
-                result = self.projector.project(stance, target, self.s_mu, self.s_tau, self.min_normal_force)
-                safe, applied, clipped = self._to_action(result, proposed, stance.in_stance)
         except Exception as error:  # noqa: BLE001 -- the filter must not end an episode
             reason = f"the filter passed the action through: {type(error).__name__}: {error}"
             logger.warning(reason)
@@ -122,9 +111,9 @@ class SafetyFilter(gym.ActionWrapper):
                             "filter_time": time.perf_counter() - start}
             return proposed
         reason = result.reason
-        if clipped:
-            reason = ("the safe forces exceed the action's force range; they were clipped to it and may "
-                      "miss the bounds slightly" + (f"; {reason}" if reason else ""))
+        if clipped:  # only the least-violating forces of an infeasible stance can leave the box
+            reason = ("the forces exceed the action's force range; they were clipped to it"
+                      + (f"; {reason}" if reason else ""))
         correction = float(np.linalg.norm((applied - forces)[stance.in_stance]))
         feasible = bool(result.feasible and not clipped)
         self._report = {"filter_correction": correction, "filter_feasible": feasible,

@@ -39,7 +39,7 @@ import numpy as np
 from planner.errors import InvalidInputError
 from planner.robot import LEG_NAMES, N_LEGS, Hexapod
 from planner.safety import factors_of
-from planner.socp import ClarabelProblem, ContactRows, Solution, StanceMatrices
+from planner.socp import ClarabelProblem, ContactRows, ForceBox, Solution, StanceMatrices
 from planner.stance import Stance
 
 DEFAULT_S_MU = 1.8
@@ -125,6 +125,7 @@ class ForcePlanner:
         self.min_normal_force = float(min_normal_force)
         self.max_normal_force = float(max_normal_force)
         self.max_tangent_force = float(max_tangent_force)
+        self._box = ForceBox(self.max_normal_force, self.max_tangent_force)
         self._problems: dict[tuple[bool, ...], tuple[ContactRows, ClarabelProblem]] = {}
 
     @property
@@ -132,22 +133,12 @@ class ForcePlanner:
         """The paper's w [1/N]."""
         return self.normal_weight / self.hexapod.params.weight
 
-    def _bound_columns(self, n: int) -> np.ndarray:
-        """Force columns of the optional bound rows, one row each: f_n <= max (n rows), then
-        +-f_t1, +-f_t2 <= max (4n rows), each group only when its bound is finite."""
-        groups = []
-        if math.isfinite(self.max_normal_force):
-            groups.append(3 * np.arange(n))
-        if math.isfinite(self.max_tangent_force):
-            groups.append(np.repeat(3 * np.arange(n)[:, None] + [1, 2], 2, axis=1).ravel())
-        return np.concatenate(groups) if groups else np.zeros(0, dtype=int)
-
     def _problem(self, stance: Stance) -> tuple[ContactRows, ClarabelProblem]:
         key = tuple(stance.in_stance)
         cached = self._problems.get(key)
         if cached is None:
             n = len(stance.legs)
-            columns = self._bound_columns(n)
+            columns, _, _ = self._box.rows(n)
             # S_tau_inv; S_tau_inv <= bound; then the optional force bounds.
             rows = ContactRows(n, extra_cols=1, extra_rows=1 + len(columns))
             pattern = rows.pattern()
@@ -165,13 +156,9 @@ class ForcePlanner:
         a[rows.torques, -1] = -self.hexapod.params.tau_max  # |tau| <= S_tau_inv tau_max
         a[rows.extra[0], -1] = 1.0
         b[rows.extra[0]] = 1.0 / self.min_s_tau
-        columns = self._bound_columns(rows.n)
-        n_normal = rows.n if math.isfinite(self.max_normal_force) else 0
-        signs = np.ones(len(columns))
-        signs[n_normal + 1::2] = -1.0  # the tangent rows alternate +f_t, -f_t
+        columns, signs, bounds = self._box.rows(rows.n)
         a[rows.extra[1:], columns] = signs
-        b[rows.extra[1:]] = np.where(np.arange(len(columns)) < n_normal, self.max_normal_force,
-                                     self.max_tangent_force)
+        b[rows.extra[1:]] = bounds
         q = np.zeros(rows.nx)
         q[0:3 * rows.n:3] = -self.weight
         q[-1] = 1.0

@@ -19,6 +19,7 @@ any robot.
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass
 
@@ -28,7 +29,7 @@ from planner.errors import InvalidInputError
 from planner.force import DEFAULT_S_MU
 from planner.robot import Hexapod, HexapodParams
 from planner.safety import check_forces, factors_of
-from planner.socp import ClarabelProblem, ContactRows, Solution, StanceMatrices
+from planner.socp import ClarabelProblem, ContactRows, ForceBox, Solution, StanceMatrices
 from planner.stance import Stance
 
 DEFAULT_MIN_NORMAL_FORCE = 2.0
@@ -71,38 +72,48 @@ class ForceProjector:
 
     def __init__(self, hexapod: Hexapod | None = None) -> None:
         self.hexapod = hexapod if hexapod is not None else Hexapod()
-        self._projections: dict[tuple[bool, ...], tuple[ContactRows, ClarabelProblem]] = {}
-        self._fallbacks: dict[tuple[bool, ...], tuple[ContactRows, ClarabelProblem]] = {}
+        self._projections: dict[tuple, tuple[ContactRows, ClarabelProblem]] = {}  # by (mask, box)
+        self._fallbacks: dict[tuple, tuple[ContactRows, ClarabelProblem]] = {}
 
-    def _projection(self, stance: Stance) -> tuple[ContactRows, ClarabelProblem]:
-        key = tuple(stance.in_stance)
+    def _projection(self, stance: Stance, box: ForceBox) -> tuple[ContactRows, ClarabelProblem]:
+        key = (tuple(stance.in_stance), box)
         if key not in self._projections:
-            rows = ContactRows(len(stance.legs))
-            self._projections[key] = rows, ClarabelProblem(rows.pattern(), rows.cones(),
-                                                           np.full(rows.nx, 2.0))
+            columns, _, _ = box.rows(len(stance.legs))
+            rows = ContactRows(len(stance.legs), extra_rows=len(columns))  # the force box
+            pattern = rows.pattern()
+            pattern[rows.extra, columns] = True
+            self._projections[key] = rows, ClarabelProblem(pattern, rows.cones(), np.full(rows.nx, 2.0))
         return self._projections[key]
 
-    def _fallback(self, stance: Stance) -> tuple[ContactRows, ClarabelProblem]:
-        key = tuple(stance.in_stance)
+    def _fallback(self, stance: Stance, box: ForceBox) -> tuple[ContactRows, ClarabelProblem]:
+        key = (tuple(stance.in_stance), box)
         if key not in self._fallbacks:
-            rows = ContactRows(len(stance.legs), extra_cols=1, extra_rows=1)  # sigma; sigma >= 0
+            columns, _, _ = box.rows(len(stance.legs))
+            # sigma; sigma >= 0, then the force box relaxed by sigma like every other bound
+            rows = ContactRows(len(stance.legs), extra_cols=1, extra_rows=1 + len(columns))
             pattern = rows.pattern()
             pattern[rows.torques, -1] = True
             pattern[rows.normal, -1] = True
             pattern[rows.extra, -1] = True
+            pattern[rows.extra[1:], columns] = True
             pattern[rows.cone[0::3], -1] = True
             p_diagonal = np.concatenate([np.full(3 * rows.n, 2 * _PULL), [0.0]])
             self._fallbacks[key] = rows, ClarabelProblem(pattern, rows.cones(), p_diagonal)
         return self._fallbacks[key]
 
     def project(self, stance: Stance, proposed, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
-                min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE) -> ProjectionResult:
+                min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE, max_normal_force: float = math.inf,
+                max_tangent_force: float = math.inf) -> ProjectionResult:
         """Nearest safe forces to ``proposed`` (6, 3) [N, world, wall on toe] at ``stance``.
 
         Args:
             s_mu: friction safety factor the cone is shrunk by (>= 1).
             s_tau: torque safety factor, torques within tau_max / s_tau (>= 1).
             min_normal_force: least normal force at each stance toe [N] (>= 0).
+            max_normal_force, max_tangent_force: optional box on each stance toe's force in its
+                contact frame, ``f_n <= max_normal_force`` and ``|f_t1|, |f_t2| <= max_tangent_force``
+                [N] (``inf``: none): what an action space can express, so that the projection
+                lands inside it instead of being clipped afterwards.
         """
         if not isinstance(stance, Stance):
             raise InvalidInputError(f"project() takes a planner.Stance, got {type(stance).__name__}")
@@ -111,27 +122,39 @@ class ForceProjector:
                                  ("min_normal_force", min_normal_force, 0.0)):
             if not np.isfinite(value) or value < low:
                 raise InvalidInputError(f"{name} must be a number >= {low}, got {value}")
+        for name, value in (("max_normal_force", max_normal_force), ("max_tangent_force", max_tangent_force)):
+            if math.isnan(value) or value <= 0:
+                raise InvalidInputError(f"{name} must be a positive force [N] or inf, got {value}")
+        if max_normal_force < min_normal_force:
+            raise InvalidInputError(f"max_normal_force ({max_normal_force} N) is below min_normal_force "
+                                    f"({min_normal_force} N): no force meets both")
+        box = ForceBox(float(max_normal_force), float(max_tangent_force))
         params = self.hexapod.params
         scale = params.weight
         mats = StanceMatrices.of(self.hexapod, stance)
         target = mats.to_local(proposed).ravel() / scale
         slope = mats.friction / s_mu
         torque_limit = params.tau_max / s_tau
-        rows, problem = self._projection(stance)
+        columns, signs, bounds = box.rows(len(mats.legs))
+        rows, problem = self._projection(stance, box)
         a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
+        a[rows.extra, columns] = signs
+        b[rows.extra] = bounds / scale
         shortcut = _affine_shortcut(rows, a, b, target, slope)
         if shortcut is not None:
             return self._result(stance, mats, shortcut, proposed, True, 0.0, "", shortcut.solve_time)
         solution = problem.solve(a, b, -2.0 * target)
         if solution.solved:
             return self._result(stance, mats, solution, proposed, True, 0.0, "", solution.solve_time)
-        rows, problem = self._fallback(stance)
+        rows, problem = self._fallback(stance, box)
         a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
         lever = params.femur_length + params.tibia_length  # turns a force violation into a torque one
         a[rows.torques, -1] = -lever
         a[rows.normal, -1] = -1.0
         a[rows.cone[0::3], -1] = -1.0
         a[rows.extra, -1] = -1.0
+        a[rows.extra[1:], columns] = signs
+        b[rows.extra[1:]] = bounds / scale
         q = np.concatenate([-2 * _PULL * target, [1.0]])
         best = problem.solve(a, b, q)
         elapsed = solution.solve_time + best.solve_time
@@ -141,9 +164,10 @@ class ForceProjector:
             return ProjectionResult(False, best.status, reason, proposed.copy(), 0.0, np.inf,
                                     0.0, 0.0, elapsed, best.iterations)
         violation = float(max(best.x[-1], 0.0) * scale)
+        box_text = "" if box == ForceBox() else f", inside the force box {box}"
         reason = (f"no forces satisfy the friction cone with s_mu = {s_mu}, torques within "
                   f"tau_max / s_tau = {params.tau_max / s_tau:.2f} N m and normal forces >= "
-                  f"{min_normal_force} N; the returned forces miss them by {violation:.2f} N")
+                  f"{min_normal_force} N{box_text}; the returned forces miss them by {violation:.2f} N")
         return self._result(stance, mats, best, proposed, False, violation, reason, elapsed)
 
     def _result(self, stance: Stance, mats: StanceMatrices, solution: Solution, proposed: np.ndarray,
@@ -173,7 +197,8 @@ def _affine_shortcut(rows: ContactRows, a: np.ndarray, b: np.ndarray, target: np
     local = point.reshape(rows.n, 3)
     safe = (np.all(np.abs(torques) <= b[rows.torque_upper])
             and np.all(-local[:, 0] <= b[rows.normal])
-            and np.all(np.hypot(local[:, 1], local[:, 2]) <= slope * local[:, 0]))
+            and np.all(np.hypot(local[:, 1], local[:, 2]) <= slope * local[:, 0])
+            and np.all(a[rows.extra, :3 * rows.n] @ point <= b[rows.extra]))  # the force box
     if not safe:
         return None
     return Solution("Solved", point, float(np.sum((point - target) ** 2)), 0, time.perf_counter() - start)
@@ -185,7 +210,8 @@ def _projector(params: HexapodParams) -> ForceProjector:
 
 
 def project_forces(stance: Stance, proposed, hexapod: Hexapod | None = None, s_mu: float = DEFAULT_S_MU,
-                   s_tau: float = 1.0, min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE
+                   s_tau: float = 1.0, min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE,
+                   max_normal_force: float = math.inf, max_tangent_force: float = math.inf
                    ) -> ProjectionResult:
     """Nearest safe forces to ``proposed`` (6, 3) [N]; see :meth:`ForceProjector.project`.
 
@@ -193,6 +219,7 @@ def project_forces(stance: Stance, proposed, hexapod: Hexapod | None = None, s_m
     same Clarabel problems instead of rebuilding them.
     """
     params = hexapod.params if hexapod is not None else HexapodParams()
-    return _projector(params).project(stance, proposed, s_mu, s_tau, min_normal_force)
+    return _projector(params).project(stance, proposed, s_mu, s_tau, min_normal_force, max_normal_force,
+                                      max_tangent_force)
 
 

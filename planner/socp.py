@@ -17,6 +17,7 @@ through ``DefaultSolver.update``: no rebuild per instant.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -82,6 +83,33 @@ class StanceMatrices:
     def torques(self, local: np.ndarray) -> np.ndarray:
         """Joint torques tau_i = J_i^T f_i of the stance legs from local forces, (n, 3) [N m]."""
         return (self.torque_blocks @ local[:, :, None])[..., 0]
+
+
+@dataclass(frozen=True)
+class ForceBox:
+    """Optional bounds on each stance toe's force in its contact frame: ``f_n <= max_normal`` and
+    ``|f_t1|, |f_t2| <= max_tangent`` [N] (``inf``: no bound). Not the paper's: they keep forces
+    within what a command interface (an action space) can express."""
+
+    max_normal: float = math.inf
+    max_tangent: float = math.inf
+
+    def rows(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One inequality row per bound for n toes: the force column (k,), its sign (k,) and the
+        bound (k,) [N]; normals first (n rows), then +-f_t1, +-f_t2 (4n rows), each group only
+        when its bound is finite."""
+        columns, signs, bounds = [], [], []
+        if math.isfinite(self.max_normal):
+            columns.append(3 * np.arange(n))
+            signs.append(np.ones(n))
+            bounds.append(np.full(n, self.max_normal))
+        if math.isfinite(self.max_tangent):
+            columns.append(np.repeat(3 * np.arange(n)[:, None] + [1, 2], 2, axis=1).ravel())
+            signs.append(np.tile([1.0, -1.0], 2 * n))
+            bounds.append(np.full(4 * n, self.max_tangent))
+        if not columns:
+            return np.zeros(0, dtype=int), np.zeros(0), np.zeros(0)
+        return np.concatenate(columns), np.concatenate(signs), np.concatenate(bounds)
 
 
 class ContactRows:

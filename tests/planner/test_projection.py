@@ -66,3 +66,27 @@ def test_bad_proposals_raise():
         project_forces(stance, np.full((6, 3), np.nan))
     with pytest.raises(InvalidInputError, match="s_tau"):
         project_forces(stance, np.zeros((6, 3)), s_tau=0.5)
+
+
+def test_force_box_keeps_the_projection_inside_it_and_safe(rng):
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod)
+    for _ in range(5):
+        proposed = rng.normal(scale=60.0, size=(6, 3)) + 120.0 * stance.normals  # pushes past the box
+        result = project_forces(stance, proposed, min_normal_force=2.0, max_normal_force=80.0,
+                                max_tangent_force=30.0)
+        assert result.feasible, result.reason
+        check_safe(hexapod, stance, result.forces, 1.8, 1.0, 2.0)
+        local = np.einsum("nij,nj->ni", stance.frames, result.forces)
+        assert np.all(local[:, 0] <= 80.0 * (1 + 1e-6))
+        assert np.all(np.abs(local[:, 1:]) <= 30.0 * (1 + 1e-6))
+        unboxed = project_forces(stance, proposed, min_normal_force=2.0)
+        assert unboxed.correction <= result.correction + 1e-6  # the box only removes options
+
+
+def test_a_box_too_small_to_carry_the_weight_is_infeasible_with_the_reason():
+    stance = nominal_stance(Hexapod())
+    result = project_forces(stance, np.zeros((6, 3)), max_normal_force=5.0, max_tangent_force=5.0)
+    assert not result.feasible and "force box" in result.reason
+    with pytest.raises(InvalidInputError, match="max_normal_force"):
+        project_forces(stance, np.zeros((6, 3)), min_normal_force=10.0, max_normal_force=5.0)
