@@ -59,8 +59,8 @@ def test_the_expert_neither_slips_nor_saturates_a_servo(steps_climb):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["parallel", "angled", pytest.param("obstacle", marks=pytest.mark.xfail(
-    reason="the knees hit the obstacle's underside in round 5: the posture planner does not model "
-           "leg-obstacle collisions", strict=False))])
+    reason="the legs (femurs, tibias) sweep through the obstacle from round 3: the posture planner "
+           "does not model leg-obstacle collisions", strict=False))])
 def test_the_expert_climbs_every_built_in_scenario(name):
     env = gym.make("TwoWallClimb-v0", scenario=name)
     record = run_expert(env)
