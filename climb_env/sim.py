@@ -32,6 +32,7 @@ import numpy as np
 import pybullet as pb
 
 from climb_env.urdf import hexapod_urdf, joint_names, toe_link_names
+from planner.errors import checked_array
 from planner.robot import N_LEGS, HexapodParams
 from planner.terrain import Box, Terrain
 
@@ -101,15 +102,6 @@ def _joint_array(value, name: str) -> np.ndarray:
     if array.shape != (N_LEGS, 3):
         raise ValueError(f"{name} must have shape (6, 3) (legs LF..RB x coxa/femur/tibia), got {array.shape}")
     if not math.isfinite(float(array.sum())):  # one sum: cheaper than isfinite on every entry
-        raise ValueError(f"{name} contains NaN or inf: {array.tolist()}")
-    return array
-
-
-def _vector(value, shape: tuple[int, ...], name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} contains NaN or inf: {array.tolist()}")
     return array
 
@@ -365,8 +357,8 @@ class ClimbSim:
             release_time: duration over which the hold is released [s].
         """
         c = self._client
-        position = _vector(body_position, (3,), "body_position")
-        rotation = _vector(rotation_body_to_world, (3, 3), "rotation_body_to_world")
+        position = checked_array(body_position, (3,), "body_position")
+        rotation = checked_array(rotation_body_to_world, (3, 3), "rotation_body_to_world")
         if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
             raise ValueError("rotation_body_to_world must be a rotation matrix (orthonormal, det +1)")
         start = _joint_array(joint_angles, "joint_angles").reshape(N_JOINTS)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.errors import InvalidInputError, UnreachableError
+from planner.errors import InvalidInputError, UnreachableError, checked_array
 
 LEG_NAMES: tuple[str, ...] = ("LF", "LM", "LB", "RF", "RM", "RB")
 N_LEGS = 6
@@ -159,15 +159,6 @@ def _check_leg(leg: int) -> None:
         raise InvalidInputError(f"leg must be an index 0..5 in the order {LEG_NAMES}, got {leg!r}")
 
 
-def _as_vector(value, shape: tuple[int, ...], name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.shape != shape:
-        raise InvalidInputError(f"{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise InvalidInputError(f"{name} contains NaN or inf: {array}")
-    return array
-
-
 class Hexapod:
     """Kinematics and limb stiffness of the hexapod described by a :class:`HexapodParams`.
 
@@ -194,7 +185,7 @@ class Hexapod:
     def forward_kinematics(self, leg: int, q, rotation_body_to_world=None) -> np.ndarray:
         """Toe position relative to the body origin, shape (3,) [m], for joint angles q (3,) [rad]."""
         _check_leg(leg)
-        q = _as_vector(q, (3,), "q")
+        q = checked_array(q, (3,), "q")
         rho, height = self._planar(q)
         phi = self.params.mount_yaw[leg] + q[0]
         toe = self._hips[leg] + np.array([rho * np.cos(phi), rho * np.sin(phi), height])
@@ -203,13 +194,13 @@ class Hexapod:
     def jacobian(self, leg: int, q, rotation_body_to_world=None) -> np.ndarray:
         """d(toe position)/dq of one leg, shape (3, 3) [m/rad]; column j is joint j's motion."""
         _check_leg(leg)
-        q = _as_vector(q, (3,), "q")
+        q = checked_array(q, (3,), "q")
         jac = self._jacobian_batch(self._mount_yaw[[leg]], q[None])[0]
         return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
 
     def jacobians(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
         """Jacobians of all six legs at once, shape (6, 3, 3) [m/rad], for joint angles (6, 3) [rad]."""
-        q = _as_vector(joint_angles, (N_LEGS, 3), "joint_angles")
+        q = checked_array(joint_angles, (N_LEGS, 3), "joint_angles")
         jac = self._jacobian_batch(self._mount_yaw, q)
         return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
 
@@ -248,7 +239,7 @@ class Hexapod:
         outside the joint limits.
         """
         _check_leg(leg)
-        toe = _as_vector(toe, (3,), "toe")
+        toe = checked_array(toe, (3,), "toe")
         if rotation_body_to_world is not None:
             toe = np.asarray(rotation_body_to_world).T @ toe
         p = self.params
@@ -315,7 +306,7 @@ def _wrap(angle: float) -> float:
 
 def rotation_matrix(rpy) -> np.ndarray:
     """Exact rotation body->world for roll, pitch, yaw ``(alpha, beta, gamma)`` [rad], R = Rz Ry Rx."""
-    roll, pitch, yaw = _as_vector(rpy, (3,), "rpy")
+    roll, pitch, yaw = checked_array(rpy, (3,), "rpy")
     cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
     cy, sy = np.cos(yaw), np.sin(yaw)
     return np.array([
@@ -327,7 +318,7 @@ def rotation_matrix(rpy) -> np.ndarray:
 
 def linearized_rotation(rpy) -> np.ndarray:
     """The paper's small-angle rotation (eq. 9): ``I + [Theta]_x`` for ``Theta = (alpha, beta, gamma)``."""
-    roll, pitch, yaw = _as_vector(rpy, (3,), "rpy")
+    roll, pitch, yaw = checked_array(rpy, (3,), "rpy")
     return np.array([[1.0, -yaw, pitch], [yaw, 1.0, -roll], [-pitch, roll, 1.0]])
 
 

@@ -7,19 +7,10 @@ from functools import cached_property
 
 import numpy as np
 
-from planner.errors import InvalidInputError
+from planner.errors import InvalidInputError, checked_array
 from planner.robot import N_LEGS, Hexapod
 
 _EYE3 = np.eye(3)
-
-
-def _checked(value, shape: tuple[int, ...], name: str) -> np.ndarray:
-    array = np.array(value, dtype=float)  # a copy: the stance never aliases the caller's arrays
-    if array.shape != shape:
-        raise InvalidInputError(f"Stance.{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise InvalidInputError(f"Stance.{name} contains NaN or inf")
-    return array
 
 
 def contact_frames(normals: np.ndarray) -> np.ndarray:
@@ -73,13 +64,14 @@ class Stance:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "toes", _checked(self.toes, (N_LEGS, 3), "toes"))
-        normals = _checked(self.normals, (N_LEGS, 3), "normals")
+        set_(self, "toes", checked_array(self.toes, (N_LEGS, 3), "Stance.toes", copy=True))
+        normals = checked_array(self.normals, (N_LEGS, 3), "Stance.normals", copy=True)
         lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
         if np.any(lengths < 1e-9):
             raise InvalidInputError("Stance.normals has a zero row: give each toe its wall's normal")
         set_(self, "normals", normals / lengths[:, None])
-        set_(self, "joint_angles", _checked(self.joint_angles, (N_LEGS, 3), "joint_angles"))
+        set_(self, "joint_angles",
+             checked_array(self.joint_angles, (N_LEGS, 3), "Stance.joint_angles", copy=True))
         mask = np.asarray(self.in_stance)
         if mask.shape != (N_LEGS,):
             raise InvalidInputError(f"Stance.in_stance must have shape (6,), got {mask.shape}")
@@ -96,8 +88,9 @@ class Stance:
             raise InvalidInputError(f"Stance.mu must be positive (a friction coefficient), got {mu}; "
                                     "a wall without friction cannot hold the robot")
         set_(self, "mu", mu)
-        set_(self, "com", _checked(self.com, (3,), "com"))
-        rotation = _checked(self.rotation_body_to_world, (3, 3), "rotation_body_to_world")
+        set_(self, "com", checked_array(self.com, (3,), "Stance.com", copy=True))
+        rotation = checked_array(self.rotation_body_to_world, (3, 3), "Stance.rotation_body_to_world",
+                                 copy=True)
         if np.max(np.abs(rotation @ rotation.T - _EYE3)) > 1e-6:
             raise InvalidInputError("Stance.rotation_body_to_world is not a rotation matrix")
         set_(self, "rotation_body_to_world", rotation)

@@ -15,18 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.errors import InvalidInputError
+from planner.errors import InvalidInputError, checked_array
 
 WALL_SIDES = ("left", "right")
-
-
-def _array(value, shape: tuple, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if len(shape) != array.ndim or any(s not in (-1, a) for s, a in zip(shape, array.shape)):
-        raise InvalidInputError(f"{name} must have shape {shape} (-1: any), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise InvalidInputError(f"{name} contains NaN or inf")
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,10 +42,10 @@ class ContactRegion:
         if self.wall not in WALL_SIDES:
             raise InvalidInputError(
                 f"region {self.name!r}: wall must be 'left' or 'right', got {self.wall!r}")
-        vertices = _array(self.vertices, (-1, 3), f"region {self.name!r} vertices")
+        vertices = checked_array(self.vertices, (-1, 3), f"region {self.name!r} vertices")
         if len(vertices) < 3:
             raise InvalidInputError(f"region {self.name!r} needs at least 3 vertices")
-        normal = _array(self.normal, (3,), f"region {self.name!r} normal")
+        normal = checked_array(self.normal, (3,), f"region {self.name!r} normal")
         norm = np.linalg.norm(normal)
         if norm < 1e-9:
             raise InvalidInputError(f"region {self.name!r}: the normal is zero")
@@ -101,7 +92,7 @@ class ContactRegion:
 
     def contains(self, point, tol: float = 1e-6) -> bool:
         """Whether ``point`` (3,) [m] lies on the plane and inside the polygon, within ``tol`` [m]."""
-        p = _array(point, (3,), "point")
+        p = checked_array(point, (3,), "point")
         a, b = self.halfspaces()
         n, d = self.plane()
         return bool(abs(n @ p - d) <= tol and np.all(a @ p - b <= tol))
@@ -128,8 +119,8 @@ class Box:
     name: str = ""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _array(self.center, (3,), f"box {self.name!r} center"))
-        half = _array(self.half_extents, (3,), f"box {self.name!r} half_extents")
+        object.__setattr__(self, "center", checked_array(self.center, (3,), f"box {self.name!r} center"))
+        half = checked_array(self.half_extents, (3,), f"box {self.name!r} half_extents")
         if np.any(half <= 0):
             raise InvalidInputError(f"box {self.name!r}: half_extents must be positive, got {half}")
         object.__setattr__(self, "half_extents", half)
@@ -177,9 +168,9 @@ class Terrain:
             raise InvalidInputError(f"terrain {self.name!r}: region names must be unique, got {names}")
         object.__setattr__(self, "regions", regions)
         object.__setattr__(self, "boxes", tuple(self.boxes))
-        object.__setattr__(self, "start_com", _array(self.start_com, (3,), "start_com"))
-        object.__setattr__(self, "goal_com", _array(self.goal_com, (3,), "goal_com"))
-        object.__setattr__(self, "goal_rpy", _array(self.goal_rpy, (3,), "goal_rpy"))
+        object.__setattr__(self, "start_com", checked_array(self.start_com, (3,), "start_com"))
+        object.__setattr__(self, "goal_com", checked_array(self.goal_com, (3,), "goal_com"))
+        object.__setattr__(self, "goal_rpy", checked_array(self.goal_rpy, (3,), "goal_rpy"))
 
     def regions_on(self, wall: str) -> tuple[ContactRegion, ...]:
         """The regions of one wall, ``"left"`` or ``"right"``."""
