@@ -19,7 +19,7 @@ from planner.stance import Stance
 
 @dataclass(frozen=True)
 class ReferenceSolution:
-    """status, forces (6, 3) [N], objective, the problem's sizes and cvxpy's solve time [s]."""
+    """status, forces (6, 3) [N], objective and the problem's sizes (variables, constraint rows)."""
 
     status: str
     forces: np.ndarray
@@ -35,8 +35,17 @@ def _stance_data(hexapod: Hexapod, stance: Stance):
     return legs, jac, stiff, stance.toes_from_com(), stance.load(hexapod)
 
 
-def _count_rows(constraints) -> int:
-    return int(sum(c.size for c in constraints))
+def _solve(objective, constraints: list, f: dict, solver: str) -> ReferenceSolution:
+    """Minimise ``objective``; the forces of the legs in ``f`` (zero elsewhere) and the sizes."""
+    problem = cp.Problem(cp.Minimize(objective), constraints)
+    problem.solve(solver=solver)
+    forces = np.zeros((N_LEGS, 3))
+    if problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        for i, force in f.items():
+            forces[i] = force.value
+    return ReferenceSolution(problem.status, forces, float(problem.value),
+                             problem.size_metrics.num_scalar_variables,
+                             int(sum(c.size for c in constraints)))
 
 
 def force_plan_reference(hexapod: Hexapod, stance: Stance, s_mu: float, normal_weight: float,
@@ -68,14 +77,7 @@ def force_plan_reference(hexapod: Hexapod, stance: Stance, s_mu: float, normal_w
     constraints += [whole_body @ delta_com == wrench, s_tau_inv >= 0, s_tau_inv <= 1 / min_s_tau]  # eq. 3
     objective = s_tau_inv - normal_weight / weight * sum(stance.normals[i] @ f[i] for i in legs)
     objective = objective + regularization / weight**2 / 2 * sum(cp.sum_squares(f[i]) for i in legs)
-    problem = cp.Problem(cp.Minimize(objective), constraints)
-    problem.solve(solver=solver)
-    forces = np.zeros((N_LEGS, 3))
-    if problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-        for i in legs:
-            forces[i] = f[i].value
-    return ReferenceSolution(problem.status, forces, float(problem.value),
-                             problem.size_metrics.num_scalar_variables, _count_rows(constraints))
+    return _solve(objective, constraints, f, solver)
 
 
 def projection_reference(hexapod: Hexapod, stance: Stance, proposed: np.ndarray, s_mu: float,
@@ -92,11 +94,5 @@ def projection_reference(hexapod: Hexapod, stance: Stance, proposed: np.ndarray,
         normal = n_i @ f[i]
         constraints += [cp.abs(jac[i].T @ f[i]) <= tau_limit, normal >= min_normal_force,
                         cp.norm(f[i] - normal * n_i) <= stance.mu[i] / s_mu * normal]
-    problem = cp.Problem(cp.Minimize(sum(cp.sum_squares(f[i] - proposed[i]) for i in legs)), constraints)
-    problem.solve(solver=solver)
-    forces = np.zeros((N_LEGS, 3))
-    if problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-        for i in legs:
-            forces[i] = f[i].value
-    return ReferenceSolution(problem.status, forces, float(problem.value),
-                             problem.size_metrics.num_scalar_variables, _count_rows(constraints))
+    objective = sum(cp.sum_squares(f[i] - proposed[i]) for i in legs)
+    return _solve(objective, constraints, f, solver)

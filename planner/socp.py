@@ -203,20 +203,17 @@ def default_settings() -> clarabel.DefaultSettings:
 class ClarabelProblem:
     """``min 1/2 x^T P x + q^T x  s.t.  b - A x in K`` with fixed cones and sparsity pattern.
 
-    ``pattern`` (m, nx) marks every entry of A that may be non-zero; :meth:`solve` takes the dense
-    A, b, q of one instance (and optionally a dense P on the same fixed diagonal pattern) and
-    re-solves the one Clarabel solver with them.
+    ``pattern`` (m, nx) marks every entry of A that may be non-zero and ``p_diagonal`` (nx,) is the
+    fixed diagonal of P; :meth:`solve` takes the dense A, b, q of one instance and re-solves the one
+    Clarabel solver with them (built on the first call, updated in place afterwards).
     """
 
     def __init__(self, pattern: np.ndarray, cones: list, p_diagonal: np.ndarray,
                  settings: clarabel.DefaultSettings | None = None) -> None:
         self._cols, self._rows = np.nonzero(pattern.T)  # column-major order: CSC data order
         indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
-        m, nx = pattern.shape
-        self._shape = (m, nx)
-        self._a = sp.csc_matrix((np.ones(len(self._rows)), self._rows, indptr), shape=(m, nx))
-        self._p = sp.diags(np.where(p_diagonal != 0, p_diagonal, 0.0), format="csc")
-        self._p_diagonal = p_diagonal
+        self._a = sp.csc_matrix((np.ones(len(self._rows)), self._rows, indptr), shape=pattern.shape)
+        self._p = sp.diags(p_diagonal, format="csc")
         self._cones = cones
         self._settings = settings or default_settings()
         self._solver = None

@@ -1,7 +1,5 @@
 """Facts about TwoWallClimb-v0: the spaces follow the contract, the expert climbs, zero forces fall."""
 
-import gc
-import os
 
 import gymnasium as gym
 import numpy as np
@@ -234,13 +232,7 @@ def test_a_custom_terrain_is_planned_when_the_env_is_made():
     env.close()
 
 
-def _resident_memory() -> int:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
-@pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="needs /proc to read memory use")
-def test_make_close_cycles_leave_no_client_or_memory_behind():
+def test_make_close_cycles_leave_no_client_or_memory_behind(check_create_close_cycles):
     def cycle() -> int:
         env = gym.make("TwoWallClimb-v0", scenario="parallel")
         env.reset(seed=0)
@@ -249,19 +241,7 @@ def test_make_close_cycles_leave_no_client_or_memory_behind():
         env.close()
         return client
 
-    def connected() -> list[int]:
-        return [c for c in range(64) if pb.isConnected(c)]
-
-    for _ in range(5):
-        cycle()
-    gc.collect()
-    before, open_before = _resident_memory(), connected()
-    clients = [cycle() for _ in range(100)]
-    gc.collect()
-    growth = _resident_memory() - before
-    assert connected() == open_before
-    assert not any(pb.isConnected(c) for c in clients)
-    assert growth < 30e6, f"resident memory grew by {growth / 1e6:.1f} MB over 100 cycles"
+    check_create_close_cycles(cycle, max_growth=30e6)
 
 
 def test_runs_inside_subproc_vec_env():
@@ -296,7 +276,6 @@ def test_rgb_array_render_gives_an_image():
 
 
 def test_mu_override_and_an_explicit_plan():
-    import pybullet as pb
 
     from climb_env.plan_store import shipped_plan
     from climb_env.sim import TOE_FRICTION

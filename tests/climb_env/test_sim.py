@@ -1,7 +1,5 @@
 """Facts about the simulated robot: braced it holds, unbraced it falls, forces add up, runs repeat."""
 
-import gc
-import os
 
 import numpy as np
 import pybullet as pb
@@ -199,13 +197,7 @@ def test_same_inputs_give_the_same_trajectory(parallel, hexapod):
     np.testing.assert_array_equal(first, second)
 
 
-def _resident_memory() -> int:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
-@pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="needs /proc to read memory use")
-def test_create_close_cycles_leave_no_client_or_memory_behind(parallel, hexapod):
+def test_create_close_cycles_leave_no_client_or_memory_behind(parallel, hexapod, check_create_close_cycles):
     def cycle() -> int:
         sim = ClimbSim(parallel, hexapod.params)
         client = sim.client_id
@@ -213,20 +205,7 @@ def test_create_close_cycles_leave_no_client_or_memory_behind(parallel, hexapod)
         sim.close()
         return client
 
-    def connected() -> list[int]:
-        return [c for c in range(64) if pb.isConnected(c)]
-
-    for _ in range(5):  # warm-up: first allocations of pybullet and numpy
-        cycle()
-    gc.collect()
-    before, open_before = _resident_memory(), connected()
-    clients = [cycle() for _ in range(100)]
-    gc.collect()
-    growth = _resident_memory() - before
-    assert connected() == open_before  # PyBullet reuses freed ids: count the open ones too
-    assert not any(pb.isConnected(c) for c in clients)
-    assert all(pb.getConnectionInfo(c)["isConnected"] == 0 for c in clients)
-    assert growth < 20e6, f"resident memory grew by {growth / 1e6:.1f} MB over 100 cycles"
+    check_create_close_cycles(cycle, max_growth=20e6)
 
 
 def test_close_twice_and_context_manager(parallel, hexapod):
