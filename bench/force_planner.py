@@ -36,7 +36,7 @@ def stances(hexapod: Hexapod, count: int, rng: np.random.Generator) -> list[Stan
         if k % 3 == 0:
             mask[k % 6] = False
         toes = base.toes + rng.uniform(-0.04, 0.04, (6, 3)) * [0, 1, 1]
-        result.append(Stance.from_pose(hexapod, toes, base.normals, rng.uniform(-0.03, 0.03, 3),
+        result.append(Stance.from_pose(hexapod, toes, base.normals, base.com + rng.uniform(-0.03, 0.03, 3),
                                        rotation_matrix(rng.uniform(-0.08, 0.08, 3)), in_stance=mask))
     return result
 

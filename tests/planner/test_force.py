@@ -11,9 +11,9 @@ S_MU = 1.8
 
 def perturbed_stance(hexapod, rng, lifted=None, mu=1.0):
     """A random feasible-looking stance: the nominal one with the body moved and tilted a little."""
-    com = rng.uniform(-0.03, 0.03, 3)
-    rotation = rotation_matrix(rng.uniform(-0.08, 0.08, 3))
     base = nominal_stance(hexapod, mu=mu)
+    com = base.com + rng.uniform(-0.03, 0.03, 3)
+    rotation = rotation_matrix(rng.uniform(-0.08, 0.08, 3))
     toes = base.toes + rng.uniform(-0.04, 0.04, (6, 3)) * [0, 1, 1]
     mask = np.ones(6, dtype=bool)
     if lifted is not None:
