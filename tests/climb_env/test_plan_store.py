@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from climb_env.plan_store import default_rounds, plan_path, shipped_plan
+from climb_env.plan_store import default_rounds, make_plan, plan_path, shipped_plan
 from planner import ForcePlanner, scenarios
 from planner.climb import ClimbPlan
 from planner.gait import gait_instants
@@ -43,6 +43,21 @@ def test_force_stage_reproduces_the_shipped_plan(name):
         assert result.found, f"instant {k}: {result.reason}"
         np.testing.assert_allclose(result.forces, plan.forces[k], atol=1e-4 * weight)
         np.testing.assert_allclose(result.joint_targets, plan.joint_targets[k], atol=1e-5)
+
+
+@pytest.mark.parametrize("name", [
+    "parallel", "angled",  # about a second each with SCIP; steps and obstacle take 7-18 s
+    pytest.param("steps", marks=pytest.mark.slow), pytest.param("obstacle", marks=pytest.mark.slow)])
+def test_the_posture_planner_still_makes_the_shipped_postures(name):
+    """Planning the scenario again gives the shipped postures (the force-stage test above cannot
+    see a posture-planner change: the shipped plans were once stale by 3 mm on steps and 17 cm on
+    obstacle). Fails after a planner change: run ``python -m climb_env make-plans``."""
+    shipped = shipped_plan(name)
+    again = make_plan(scenarios.by_name(name))
+    assert again.regions == shipped.regions
+    np.testing.assert_allclose(again.com, shipped.com, atol=1e-4)
+    np.testing.assert_allclose(again.toes, shipped.toes, atol=1e-4)
+    np.testing.assert_allclose(again.rpy, shipped.rpy, atol=1e-4)
 
 
 def test_default_rounds_cover_the_climb_at_the_step_bounds():
