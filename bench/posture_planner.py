@@ -49,17 +49,22 @@ def cvxpy_baseline(form, rel_gap: float, time_limit: float) -> tuple[float, floa
     for s_index in range(len(form.socs)):
         rows = slice(3 * s_index, 3 * s_index + 3)
         constraints.append(cp.norm(form.F[rows] @ x + form.g[rows]) <= form.radius)
+    on_region = {}   # (j, leg, r) -> 1 when the toe is on r: a binary, or the constant of a single option
     for (j, leg), options in form.candidates.items():
         p = x[form.toe_index(j, leg)]
         if len(options) == 1:
             a, b = form.region_rows[options[0]]
             constraints.append(a @ p <= b)
+            on_region[(j, leg, options[0])] = 1.0
             continue
         h = cp.Variable(len(options), boolean=True)
         constraints.append(cp.sum(h) == 1)
         for k, r in enumerate(options):
             a, b = form.region_rows[r]
             constraints.append(a @ p <= b + form.big_m[(j, leg, r)] * (1 - h[k]))
+            on_region[(j, leg, r)] = h[k]
+    for k, owner in enumerate(form.clearance_owner):
+        constraints.append(form.C[k] @ x <= form.c_rhs[k] + form.clearance_big_m[k] * (1 - on_region[owner]))
     cost = cp.sum(cp.multiply(form.w, cp.square(form.S @ x + form.e)))
     problem = cp.Problem(cp.Minimize(cost), constraints)
     problem.solve(solver=cp.SCIP, scip_params={"limits/gap": rel_gap, "limits/time": time_limit})

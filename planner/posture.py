@@ -288,6 +288,7 @@ class Formulation:
         self._cones()
         self._cost()
         self._choices()
+        self._clearance()
 
     # indices into x
     def index(self, round_: int, part: slice) -> np.ndarray:
@@ -436,6 +437,81 @@ class Formulation:
                     self.big_m[(j, leg, r)] = np.maximum(row_max, 0.0)
                 self.candidates[(j, leg)] = options
 
+    def _clearance(self) -> None:
+        """Rows ``C x <= c_rhs`` that keep a leg clear of obstacles while its toe is on a region.
+
+        For each (round ``j``, leg, candidate region ``r``) and each of the region's clearance
+        half-spaces ``n . p <= d`` (:attr:`~planner.terrain.ContactRegion.clearance`), the gait's
+        leg positions must lie inside it: the hip and the knee at bodies ``j-1`` (the step) and
+        ``j`` (the push), bounded by ``hip + femur_length z`` (the knee is never higher), the
+        body's cylinder, and the toe at rounds ``j-1`` (where the swing starts) and ``j``, each
+        grown by its radius. Every such row is linear in x (the rotation linearised), so it then
+        holds along the swing (a straight move at fixed body) and the push (a straight move of
+        the body). Row ``k`` belongs to ``clearance_owner[k] = (j, leg, r)`` and binds only when
+        that toe is on ``r`` (big-M ``clearance_big_m[k]`` otherwise); ``clearance_points[k] =
+        (kind, round, leg, n, bound)`` says which point it bounds (``n . point <= bound``, kind
+        ``"hip"``, ``"body"`` or ``"toe"``), for the NLP's exact rotation. Rows that hold
+        anywhere within the variables' bounds are left out; a region whose rows fail at the
+        start posture is removed from that toe's candidates.
+        """
+        p = self.params
+        hips = p.hip_positions()
+
+        def bound_of(kind, n, d):
+            if kind == "toe":
+                return d - p.toe_radius
+            if kind == "hip":   # hip and knee: the knee is at most a femur above the hip
+                return d - p.link_radius - max(n[2], 0.0) * p.femur_length
+            # the body's cylinder: radius hip_radius, thickness body_thickness
+            return d - p.hip_radius * np.linalg.norm(n[:2]) - p.body_thickness / 2 * abs(n[2])
+
+        def linear_row(kind, at, leg, n, bound):
+            """(columns, values, rhs) of ``n . point <= bound`` in x, the start's constants moved right."""
+            if kind == "toe":
+                if at == 0:
+                    return np.zeros(0, int), np.zeros(0), bound - n @ self.start_toes[leg]
+                return self.toe_index(at, leg), n, bound
+            h = hips[leg] if kind == "hip" else np.zeros(3)
+            # n . (com + h + rpy x h), with rpy x h = -skew(h) rpy
+            if at == 0:
+                return np.zeros(0, int), np.zeros(0), bound - n @ (self.q0[_COM] + h)
+            return (np.concatenate([self.index(at, _COM), self.index(at, _RPY)]),
+                    np.concatenate([n, -(n @ skew(h))]), bound - n @ h)
+
+        rows, owners, points = [], [], []
+        for (j, leg), options in self.candidates.items():
+            keep = []
+            for r in options:
+                region, feasible, found = self.regions[r], True, []
+                for n, d in zip(region.clearance[:, :3], region.clearance[:, 3]):
+                    kinds = [("hip", j - 1), ("hip", j), ("body", j - 1), ("body", j), ("toe", j - 1)]
+                    if np.max(region.vertices @ n) > bound_of("toe", n, d) + 1e-12:
+                        kinds.append(("toe", j))   # not implied by the region itself
+                    for kind, at in kinds:
+                        bound = bound_of(kind, n, d)
+                        c, v, rhs = linear_row(kind, at, leg, n, bound)
+                        if not len(c):
+                            feasible &= rhs >= -1e-9
+                        elif np.where(v > 0, v * self.ub[c], v * self.lb[c]).sum() > rhs + 1e-12:
+                            found.append(((c, v, rhs), (kind, at, leg, n, bound)))
+                        # else: holds anywhere within the bounds
+                if feasible:
+                    keep.append(r)
+                    for row, point in found:
+                        rows.append(row)
+                        owners.append((j, leg, r))
+                        points.append(point)
+            self.candidates[(j, leg)] = keep
+        self.C = sp.csr_matrix(
+            (np.concatenate([v for _, v, _ in rows]) if rows else np.zeros(0),
+             (np.repeat(np.arange(len(rows)), [len(c) for c, _, _ in rows]).astype(int),
+              np.concatenate([c for c, _, _ in rows]).astype(int) if rows else np.zeros(0, int))),
+            shape=(len(rows), self.n))
+        self.c_rhs = np.array([rhs for _, _, rhs in rows])
+        self.clearance_owner, self.clearance_points = owners, points
+        row_max = self.C.maximum(0) @ self.ub + self.C.minimum(0) @ self.lb
+        self.clearance_big_m = np.maximum(row_max - self.c_rhs, 0.0)
+
     def is_mirror_symmetric(self, tol: float = 1e-9) -> bool:
         """Whether mirroring x -> -x (and left legs <-> right legs) maps the problem onto itself.
 
@@ -456,8 +532,10 @@ class Formulation:
                 return False
         for region in self.regions:
             mirrored = region.vertices * flip
+            clearance = region.clearance * np.array([-1.0, 1.0, 1.0, 1.0])
             match = [r for r in self.regions if r.wall != region.wall and len(r.vertices) == len(mirrored)
-                     and abs(r.mu - region.mu) <= tol
+                     and abs(r.mu - region.mu) <= tol and r.clearance.shape == clearance.shape
+                     and np.allclose(r.clearance, clearance, atol=tol)
                      and all(np.min(np.linalg.norm(r.vertices - v, axis=1)) <= tol for v in mirrored)]
             if not match:
                 return False
@@ -471,9 +549,9 @@ class Formulation:
     def n_constraints(self) -> int:
         """Linear rows (steps, region rows, one assignment row per choice) plus cones."""
         region_rows = sum(int(np.count_nonzero(m > 1e-12)) if len(self.candidates[(j, i)]) > 1
-                          else len(m) for (j, i, _r), m in self.big_m.items())
+                          else len(m) for (j, i, r), m in self.big_m.items() if r in self.candidates[(j, i)])
         assignment_rows = sum(1 for c in self.candidates.values() if len(c) > 1)
-        return self.G.shape[0] + region_rows + assignment_rows + len(self.socs)
+        return self.G.shape[0] + region_rows + assignment_rows + len(self.socs) + self.C.shape[0]
 
     def cost_of(self, x: np.ndarray) -> float:
         return float(x @ (self.P @ x) + self.c @ x + self.const)
@@ -498,7 +576,8 @@ class Formulation:
             if not options:
                 return ("no_contact",
                         f"round {j}: no region of the {_wall_of(leg)} wall is within leg "
-                        f"{LEG_NAMES[leg]}'s step bounds from its start toe; add regions or rounds")
+                        f"{LEG_NAMES[leg]}'s step bounds from its start toe while keeping the leg "
+                        "clear of obstacles; add regions or rounds")
         goal = np.concatenate([self.terrain.goal_com, self.terrain.goal_rpy, self.goal_toes.ravel()])
         step = np.concatenate([self.steps.com, self.steps.rpy, np.tile(self.steps.toe, N_LEGS)])
         needed = np.abs(goal - self.q0) / step
@@ -682,6 +761,11 @@ def solve_scip(form: Formulation, rel_gap: float, time_limit: float, warm_start:
                     model.addCons(quicksum(row[k] * p[k] for k in range(3)) <= rhs + big_m * (1 - binary))
         if len(options) > 1:
             model.addCons(quicksum(binaries[(j, leg, r)] for r in options) == 1)
+    for k, (j, leg, r) in enumerate(form.clearance_owner):
+        lo, hi = form.C.indptr[k], form.C.indptr[k + 1]
+        lhs = quicksum(v * x[c] for c, v in zip(form.C.indices[lo:hi], form.C.data[lo:hi]))
+        relax = form.clearance_big_m[k] * (1 - binaries[(j, leg, r)]) if (j, leg, r) in binaries else 0.0
+        model.addCons(lhs <= form.c_rhs[k] + relax)
     # one epigraph variable per squared term: SCIP's outer approximation of a sum of 1-D squares
     # converges in a few cuts, that of one 200-dimensional quadratic does not
     terms = []
@@ -797,6 +881,9 @@ def solve_gurobi(form: Formulation, rel_gap: float, time_limit: float, warm_star
                 model.addConstr(a @ p <= b + form.big_m[(j, leg, r)] * (1 - binaries[(j, leg, r)]))
             if len(options) > 1:
                 model.addConstr(gp.quicksum(binaries[(j, leg, r)] for r in options) == 1)
+        for k, (j, leg, r) in enumerate(form.clearance_owner):
+            relax = form.clearance_big_m[k] * (1 - binaries[(j, leg, r)]) if (j, leg, r) in binaries else 0.0
+            model.addConstr(form.C[k] @ x <= form.c_rhs[k] + relax)
         model.setObjective(x @ form.P @ x + form.c @ x + form.const)
         model.Params.MIPGap = rel_gap
         model.Params.TimeLimit = max(time_limit - (time.perf_counter() - start), 0.01)
@@ -918,6 +1005,14 @@ class _NodeSolver:
             pitch = [form.index(j, _RPY)[1] for j in range(1, form.rounds + 1)]
             rows.append(sp.csr_matrix((-np.ones(len(pitch)), ([0] * len(pitch), pitch)), shape=(1, n)))
             rhs.append(np.zeros(1))
+        # the clearance rows, relaxed by their big-M except where a node fixes the toe's region
+        # (:meth:`_clearance_b`): same rows in every node, only their right-hand sides change
+        self.clearance_start = sum(block.shape[0] for block in rows)
+        rows.append(form.C)
+        rhs.append(form.c_rhs + form.clearance_big_m)
+        key_index = {key: k for k, key in enumerate(form.candidates)}
+        self.clearance_key = np.array([key_index[(j, leg)] for j, leg, _ in form.clearance_owner], dtype=int)
+        self.clearance_region = np.array([r for _, _, r in form.clearance_owner], dtype=int)
         fixed = sp.vstack(rows).tocoo()
         self.fixed = (fixed.row, fixed.col, fixed.data, np.concatenate(rhs))
         # SOC blocks (radius; F x + g): s = b - A x with A = [0; -F], b = [radius; g]
@@ -956,6 +1051,12 @@ class _NodeSolver:
                 self.fixed_structure = False
             else:
                 self._prepare_slices(root)
+
+    def _clearance_b(self, allowed: dict) -> np.ndarray:
+        """Right-hand sides of the clearance rows at a node: exact where the toe's region is fixed."""
+        single = np.array([next(iter(allowed[key])) if len(allowed[key]) == 1 else -1 for key in self.keys])
+        binding = single[self.clearance_key] == self.clearance_region
+        return self.form.c_rhs + np.where(binding, 0.0, self.form.clearance_big_m)
 
     def _block(self, key: tuple[int, int], allowed: frozenset) -> tuple:
         if (key, allowed) not in self.blocks:
@@ -1013,7 +1114,10 @@ class _NodeSolver:
         coo = (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))
         cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
             clarabel.SecondOrderConeT(4)] * self.n_soc
-        return coo, np.concatenate(rhs), cones
+        b = np.concatenate(rhs)
+        start = n_eq + self.clearance_start
+        b[start:start + len(form.c_rhs)] = self._clearance_b(allowed)
+        return coo, b, cones
 
     def _prepare_reduction(self, coo, b: np.ndarray) -> tuple[tuple, np.ndarray]:
         """Eliminate the variables whose bounds pin them (a toe's x on a flat wall: every candidate
@@ -1106,6 +1210,8 @@ class _NodeSolver:
             e, f, c, d = self.flat[cache_key]
             (ve, vi), (be, bi) = self.val_slices[key], self.b_slices[key]
             vals[ve], vals[vi], b[be], b[bi] = e, c, f, d
+        start = sum(self.eq_size.values()) + self.clearance_start
+        b[start:start + len(self.form.c_rhs)] = self._clearance_b(allowed)
         return vals[self.keep_entries][self.perm], self._reduce_b(vals, b)
 
     def solve(self, allowed: dict[tuple[int, int], frozenset]) -> tuple[float, np.ndarray] | None:
@@ -1174,15 +1280,6 @@ def clarabel_settings():
     return settings
 
 
-def _distance_to_region(form: Formulation, r: int, point: np.ndarray) -> float:
-    a, b = form.region_rows[r]
-    return float(np.max(np.append(a @ point - b, 0.0)))
-
-
-def _nearest_region(form: Formulation, regions, point: np.ndarray) -> int:
-    return min(sorted(regions), key=lambda r: _distance_to_region(form, r, point))
-
-
 def _propagate(form: Formulation, allowed: dict, boxes: dict, j: int, leg: int) -> bool:
     """Remove regions other rounds of ``leg`` cannot reach from round ``j``'s single region; False when
     some (round, leg) is left without a region."""
@@ -1235,10 +1332,13 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     region_b = [form.region_rows[r][1] for r in range(len(form.regions))]
 
     def distances(x: np.ndarray) -> np.ndarray:
-        """Largest row violation of every toe for every region, (K, R) [m]."""
+        """Largest row violation of every toe for every region, its clearance rows included, (K, R) [m]."""
         toes = x[toe_columns]
-        return np.stack([np.maximum((toes @ a.T - b).max(axis=1), 0.0)
-                         for a, b in zip(region_a, region_b)], axis=1)
+        table = np.stack([np.maximum((toes @ a.T - b).max(axis=1), 0.0)
+                          for a, b in zip(region_a, region_b)], axis=1)
+        if len(form.c_rhs):
+            np.maximum.at(table, (solver.clearance_key, solver.clearance_region), form.C @ x - form.c_rhs)
+        return table
 
     def branch_key(x: np.ndarray, allowed: dict):
         """The (round, toe) whose relaxed toe is farthest from all its allowed regions, or None."""
@@ -1255,8 +1355,8 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
 
     def record(cost: float, x: np.ndarray, allowed: dict) -> None:
         if cost < best[0]:
-            chosen = {key: _nearest_region(form, regions, x[form.toe_index(*key)])
-                      for key, regions in allowed.items()}
+            table = distances(x)
+            chosen = {key: min(sorted(allowed[key]), key=lambda r: table[k, r]) for k, key in enumerate(keys)}
             best[:] = [cost, x, chosen]
             history.append((time.perf_counter() - start, cost))
 

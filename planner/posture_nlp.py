@@ -1,8 +1,9 @@
 """The posture problem as an NLP with exact rotations (paper IV-A, last paragraph), by CasADi + IPOPT.
 
-Same variables, step bounds, cost and gait as the MICP of :mod:`planner.posture`, but the region
-of every toe in every round is given (e.g. the MICP's choice) and the workspace constraint uses
-the exact rotation ``R = Rz(yaw) Ry(pitch) Rx(roll)`` of :func:`planner.robot.rotation_matrix`:
+Same variables, step bounds, cost, gait and leg clearance as the MICP of :mod:`planner.posture`,
+but the region of every toe in every round is given (e.g. the MICP's choice) and the workspace
+constraint (and the hips' clearance rows) use the exact rotation ``R = Rz(yaw) Ry(pitch) Rx(roll)``
+of :func:`planner.robot.rotation_matrix`:
 
     ||toes[j, i] - com[b] - R(rpy[b]) v_i||^2 <= workspace_radius^2
 
@@ -94,6 +95,19 @@ def solve_nlp(form: Formulation, assignment, guess: PosturePlan | None, time_lim
         constraints.append(ca.dot(ca.DM(a[-2]), toe))
         lower.append(b[-2])
         upper.append(b[-2])
+    hips = form.params.hip_positions()
+    for (j, leg, r), (kind, at, point_leg, n, bound) in zip(form.clearance_owner, form.clearance_points):
+        if choice[(j, leg)] != r:
+            continue
+        if kind == "toe":
+            point = x[form.toe_index(at, point_leg).tolist()]
+        else:
+            point = x[form.index(at, _COM).tolist()]
+            if kind == "hip":
+                point = point + _rotation(x[form.index(at, _RPY).tolist()]) @ ca.DM(hips[point_leg])
+        constraints.append(ca.dot(ca.DM(n), point))
+        lower.append(-np.inf)
+        upper.append(bound)
     p_coo = form.P.tocoo()
     cost = sum(float(v) * x[int(i)] * x[int(k)] for i, k, v in zip(p_coo.row, p_coo.col, p_coo.data))
     cost += sum(float(form.c[k]) * x[k] for k in np.flatnonzero(form.c)) + form.const

@@ -11,6 +11,8 @@ planned on the region's border does not touch the neighbouring solid.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from planner.errors import InvalidInputError
@@ -116,12 +118,17 @@ def obstacle(gap: float = WALL_GAP, mu: float = 1.0, obstacle_y: tuple[float, fl
 
     The obstacle is a box between the walls over ``obstacle_y`` x ``obstacle_z`` [m]; the robot
     starts underneath it and must climb forward past its front edge, then up. Each wall is split
-    into three convex rectangles: ``lower`` (below the obstacle, full width), ``middle`` (beside
-    the free part of the gap, in front of the obstacle) and ``upper`` (above it, full width).
+    into three convex rectangles: ``lower`` (below the obstacle, full width), ``front`` (the
+    column in front of the obstacle, full height) and ``upper`` (above it, full width); they
+    overlap. Each region carries the obstacle's face on its side as its clearance half-space
+    (below, in front, above), so a leg whose toe stands on it stays on that side of the obstacle
+    (hip, knee, body and the swing included, see :class:`~planner.terrain.ContactRegion`).
     The start is under the obstacle, 0.1 m behind its front edge, and the goal ``climb`` [m]
     above and ``advance`` [m] forward of the start. With the planner's default step bounds the
-    climb takes 8 rounds, the back legs must step forward onto the middle rectangles to get past,
-    and turning the body (a few degrees of roll and pitch) lowers the plan's cost by about 9 %.
+    climb takes 12 rounds (:data:`ROUNDS`): the robot walks forward under the obstacle with its
+    knees below it until the back legs are clear of its front edge, climbs in front of it, and
+    steps onto the upper rectangles at the end. (The paper plans 8 rounds, without legs in its
+    model: with our geometry 8 rounds that keep the legs clear end ~0.2 m short of the goal.)
     """
     _check(mu, climb)
     (y0, y1), (z0, z1) = obstacle_y, obstacle_z
@@ -130,14 +137,20 @@ def obstacle(gap: float = WALL_GAP, mu: float = 1.0, obstacle_y: tuple[float, fl
                                 "and leave part of the gap free in front")
     half = gap / 2
     width = (-WALL_WIDTH / 2, WALL_WIDTH / 2)
+    # a leg on a region stays on the region's side of the obstacle, EDGE_MARGIN away from its face:
+    # rows [n, d] of n . p <= d
+    m = EDGE_MARGIN
+    below, in_front, above = [0.0, 0.0, 1.0, z0 - m], [0.0, -1.0, 0.0, -y1 - m], [0.0, 0.0, -1.0, -z1 - m]
     regions, boxes = [], []
     for wall, sign in (("left", -1.0), ("right", 1.0)):
         face = sign * half
         regions += [
-            wall_face(wall, face, width, (0.0, z0 - EDGE_MARGIN), f"{wall} lower", mu),
-            wall_face(wall, face, (y1 + EDGE_MARGIN, WALL_WIDTH / 2), (z0 - EDGE_MARGIN, z1 + EDGE_MARGIN),
-                      f"{wall} middle", mu),
-            wall_face(wall, face, width, (z1 + EDGE_MARGIN, WALL_HEIGHT), f"{wall} upper", mu),
+            replace(wall_face(wall, face, width, (0.0, z0 - EDGE_MARGIN), f"{wall} lower", mu),
+                    clearance=[below]),
+            replace(wall_face(wall, face, (y1 + EDGE_MARGIN, WALL_WIDTH / 2), (0.0, WALL_HEIGHT),
+                              f"{wall} front", mu), clearance=[in_front]),
+            replace(wall_face(wall, face, width, (z1 + EDGE_MARGIN, WALL_HEIGHT), f"{wall} upper", mu),
+                    clearance=[above]),
         ]
         boxes.append(wall_slab(wall, face, f"{wall} wall"))
     boxes.append(Box([0.0, (y0 + y1) / 2, (z0 + z1) / 2], [half, (y1 - y0) / 2, (z1 - z0) / 2], 0.0,
@@ -179,6 +192,10 @@ def angled(alpha_deg: float = 20.0, gap: float = WALL_GAP, mu: float = 1.0, clim
 
 BUILT_IN = {"parallel": parallel, "steps": steps, "obstacle": obstacle, "angled": angled}
 """The built-in scenarios by name, each a function returning a :class:`Terrain` with defaults."""
+ROUNDS = {"parallel": 5, "steps": 6, "obstacle": 12, "angled": 5}
+"""Rounds M that reach each built-in scenario's goal with the planner's default step bounds: the
+body's distance to the goal over its step bound, except on ``obstacle``, whose detour under and in
+front of the obstacle takes 12 rounds instead of 8."""
 
 
 def by_name(name: str) -> Terrain:

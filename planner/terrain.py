@@ -10,7 +10,7 @@ both, so the planned walls and the simulated walls cannot drift apart.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,12 @@ class ContactRegion:
         vertices: polygon corners in the world frame, in order around the polygon, (k, 3) [m].
         normal: inward unit normal of the plane, from the wall toward the robot, (3,).
         mu: friction coefficient between toe and this region (> 0).
+        clearance: half-spaces ``n @ p <= d`` as rows ``[n_x, n_y, n_z, d]``, (k, 4) [-, m], that
+            a whole leg (hip, knee, body) must stay in while its toe stands on this region, and
+            that the toe's previous foothold must lie in too (the swing's path to this region):
+            how the posture planner keeps legs clear of an obstacle next to the region. The
+            robot's own extent (link radius, knee height) is added by the planner. Empty: no
+            obstacle to keep clear of.
     """
 
     name: str
@@ -37,6 +43,7 @@ class ContactRegion:
     vertices: np.ndarray
     normal: np.ndarray
     mu: float = 1.0
+    clearance: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
     def __post_init__(self) -> None:
         if self.wall not in WALL_SIDES:
@@ -60,6 +67,12 @@ class ContactRegion:
         object.__setattr__(self, "vertices", vertices)
         object.__setattr__(self, "normal", normal)
         object.__setattr__(self, "mu", float(self.mu))
+        clearance = self.clearance if np.size(self.clearance) else np.zeros((0, 4))
+        clearance = checked_array(clearance, (-1, 4), f"region {self.name!r} clearance")
+        norms = np.linalg.norm(clearance[:, :3], axis=1)
+        if np.any(norms < 1e-9):
+            raise InvalidInputError(f"region {self.name!r}: a clearance row has a zero normal")
+        object.__setattr__(self, "clearance", clearance / norms[:, None])
         a, b = self._edge_halfspaces()
         inside = a @ vertices.mean(axis=0) - b
         if np.any(inside > -1e-9) or np.any((a @ vertices.T - b[:, None]) > 1e-9):
@@ -98,8 +111,11 @@ class ContactRegion:
         return bool(abs(n @ p - d) <= tol and np.all(a @ p - b <= tol))
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "wall": self.wall, "vertices": self.vertices.tolist(),
+        data = {"name": self.name, "wall": self.wall, "vertices": self.vertices.tolist(),
                 "normal": self.normal.tolist(), "mu": self.mu}
+        if len(self.clearance):
+            data["clearance"] = self.clearance.tolist()
+        return data
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,7 +211,7 @@ class Terrain:
 
     def with_mu(self, mu: float) -> Terrain:
         """The same terrain with every region's friction coefficient set to ``mu``."""
-        regions = tuple(ContactRegion(r.name, r.wall, r.vertices, r.normal, mu) for r in self.regions)
+        regions = tuple(replace(r, mu=mu) for r in self.regions)
         return Terrain(self.name, regions, self.boxes, self.start_com, self.goal_com, self.goal_rpy)
 
     # --- files -----------------------------------------------------------------------
@@ -216,7 +232,8 @@ class Terrain:
             raise InvalidInputError(f"terrain description is missing {missing}")
         try:
             regions = tuple(ContactRegion(r["name"], r["wall"], r["vertices"], r["normal"],
-                                          r.get("mu", 1.0)) for r in data["regions"])
+                                          r.get("mu", 1.0), r.get("clearance", np.zeros((0, 4))))
+                            for r in data["regions"])
             boxes = tuple(Box(b["center"], b["half_extents"], b.get("yaw", 0.0), b.get("name", ""))
                           for b in data.get("boxes", []))
         except (KeyError, TypeError) as err:

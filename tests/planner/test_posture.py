@@ -42,6 +42,25 @@ def _check_plan(terrain: Terrain, plan, planner: PosturePlanner, rotation=linear
         for body in (j - 1, j):
             hips = plan.com[body] + centers @ rotation(plan.rpy[body]).T
             assert np.all(np.linalg.norm(plan.toes[j] - hips, axis=1) <= radius + TOL), (j, body)
+        _check_clearance(terrain, plan, params, j, rotation)
+
+
+def _check_clearance(terrain: Terrain, plan, params: HexapodParams, j: int, rotation) -> None:
+    """A leg whose toe is on a region with clearance half-spaces n . p <= d stays inside them:
+    its hip and knee (at most a femur above the hip) at the step's and the push's body, the body's
+    cylinder, and the toe where its swing starts and ends, each grown by its radius."""
+    for leg in range(6):
+        region = terrain.region(plan.regions[j][leg])
+        for n, d in zip(region.clearance[:, :3], region.clearance[:, 3]):
+            for body in (j - 1, j):
+                hip = plan.com[body] + rotation(plan.rpy[body]) @ params.hip_positions()[leg]
+                knee_top = hip + [0.0, 0.0, params.femur_length]
+                for point in (hip, knee_top):
+                    assert n @ point <= d - params.link_radius + TOL, (j, leg, body, region.name)
+                extent = params.hip_radius * np.linalg.norm(n[:2]) + params.body_thickness / 2 * abs(n[2])
+                assert n @ plan.com[body] + extent <= d + TOL, (j, leg, body, "body")
+            for toe in (plan.toes[j - 1, leg], plan.toes[j, leg]):
+                assert n @ toe <= d - params.toe_radius + TOL, (j, leg, "toe")
 
 
 def test_linearised_rotation_is_within_3_percent_below_10_degrees(rng):
@@ -180,17 +199,17 @@ def test_the_branch_and_bound_reaches_the_scip_optimum(name):
 
 
 @pytest.mark.slow
-def test_obstacle_eight_rounds_bnb_matches_scip_and_turns_the_body():
+def test_obstacle_twelve_rounds_bnb_matches_scip_and_turns_the_body():
     terrain = scenarios.obstacle()
     planner = PosturePlanner()
-    scip = planner.plan(terrain, 8, solver="scip", time_limit=300)
-    bnb = planner.plan(terrain, 8, solver="bnb")
+    scip = planner.plan(terrain, scenarios.ROUNDS["obstacle"], solver="scip", time_limit=600)
+    bnb = planner.plan(terrain, scenarios.ROUNDS["obstacle"], solver="bnb")
     assert scip.status == bnb.status == "optimal"
     _check_plan(terrain, bnb, planner)
     assert bnb.cost == pytest.approx(scip.cost, rel=1e-4)
     assert np.max(np.abs(bnb.rpy)) > np.deg2rad(2.0)
     used = {name for row in bnb.regions for name in row}
-    assert {"left middle", "right middle", "left upper", "right upper"} <= used
+    assert {"left front", "right front", "left upper", "right upper"} <= used
 
 
 def test_the_mirror_image_of_a_plan_is_a_plan_of_the_same_cost():
@@ -260,3 +279,56 @@ def test_region_hulls_are_the_convex_hulls_of_the_regions(rng):
     ours = np.all(probes @ a.T - b <= 1e-9, axis=1)
     scipys = np.all(probes @ hull.equations[:, :3].T + hull.equations[:, 3] <= 1e-9, axis=1)
     assert np.array_equal(ours, scipys)
+
+
+def _leg_points(hexapod, leg: int, com, rotation, toe, samples: int = 8) -> np.ndarray:
+    """Points along the femur and tibia axes of ``leg`` placed at ``toe`` by IK, world frame, (k, 3) [m]."""
+    params = hexapod.params
+    q = hexapod.inverse_kinematics(leg, rotation.T @ (toe - com))
+    phi = params.mount_yaw[leg] + q[0]
+    direction = np.array([np.cos(phi), np.sin(phi), 0.0])
+    hip = params.hip_positions()[leg]
+    femur_root = hip + params.coxa_length * direction
+    knee = femur_root + params.femur_length * (np.cos(q[1]) * direction + [0.0, 0.0, np.sin(q[1])])
+    s = np.linspace(0.0, 1.0, samples)[:, None]
+    body_frame = np.vstack([hip + s * (femur_root - hip), femur_root + s * (knee - femur_root),
+                            knee + s * (hexapod.forward_kinematics(leg, q) - knee)])
+    return com + body_frame @ rotation.T
+
+
+def test_the_obstacle_plan_keeps_every_leg_off_the_obstacle():
+    """Through the whole gait (each toe's swing along the straight line between its footholds with
+    the body at the step's pose, then the body's pushes), the femur and tibia axes stay at least a
+    link radius outside the obstacle, and the body's centre plane outside it by half its thickness."""
+    from planner.gait import gait_instants
+    from planner.robot import Hexapod
+
+    terrain = scenarios.obstacle()
+    plan = PosturePlanner().plan(terrain, scenarios.ROUNDS["obstacle"], solver="bnb")
+    assert plan.found and plan.com[-1, 2] > 1.25   # over the obstacle's top (1.2 m)
+    hexapod = Hexapod()
+    params = hexapod.params
+    box = next(b for b in terrain.boxes if b.name == "obstacle")
+    low, high = box.center - box.half_extents, box.center + box.half_extents
+
+    def outside(points, margin):
+        inside = np.all((points > low - margin) & (points < high + margin), axis=1)
+        return not np.any(inside)
+
+    # the swings: round j's toes placed one by one with the body at pose j-1
+    for j in range(1, plan.rounds + 1):
+        rotation = rotation_matrix(plan.rpy[j - 1])
+        for leg in range(6):
+            for s in np.linspace(0.0, 1.0, 9):
+                toe = plan.toes[j - 1, leg] + s * (plan.toes[j, leg] - plan.toes[j - 1, leg])
+                points = _leg_points(hexapod, leg, plan.com[j - 1], rotation, toe)
+                assert outside(points, params.link_radius), (j, leg, s)
+    # the pushes: every instant of the gait (the body at its pushed poses, every leg on its toe)
+    for instant in gait_instants(plan.com, plan.rpy, plan.toes, plan.regions):
+        rotation = rotation_matrix(instant.rpy)
+        for leg in range(6):
+            assert outside(_leg_points(hexapod, leg, instant.com, rotation, instant.toes[leg]),
+                           params.link_radius), (instant.label, leg)
+        angles = np.linspace(0, 2 * np.pi, 24)
+        rim = params.hip_radius * np.stack([np.cos(angles), np.sin(angles), np.zeros(24)], axis=1)
+        assert outside(instant.com + rim @ rotation.T, params.body_thickness / 2), instant.label

@@ -52,15 +52,22 @@ def test_steps_faces_are_40_mm_closer_and_200_mm_high():
     assert gap == pytest.approx(1.23)
 
 
-def test_obstacle_splits_each_wall_in_three_and_the_middle_avoids_the_obstacle():
+def test_obstacle_splits_each_wall_in_three_and_each_region_keeps_legs_on_its_side():
     terrain = scenarios.obstacle()
     obstacle = next(b for b in terrain.boxes if b.name == "obstacle")
+    low, high = obstacle.center - obstacle.half_extents, obstacle.center + obstacle.half_extents
     assert len(terrain.regions_on("left")) == len(terrain.regions_on("right")) == 3
     for wall in ("left", "right"):
-        middle = terrain.region(f"{wall} middle")
-        assert middle.vertices[:, 1].min() > obstacle.center[1] + obstacle.half_extents[1]
+        lower, front, upper = (terrain.region(f"{wall} {name}") for name in ("lower", "front", "upper"))
+        assert lower.vertices[:, 2].max() < low[2] and upper.vertices[:, 2].min() > high[2]
+        assert front.vertices[:, 1].min() > high[1]
+        # each region's clearance half-space is the obstacle's face on that region's side, moved
+        # out by the margin regions keep from solids
+        m = scenarios.EDGE_MARGIN
+        for region, face in ((lower, low[2] - m), (upper, -high[2] - m), (front, -high[1] - m)):
+            assert region.clearance.shape == (1, 4) and region.clearance[0, 3] == pytest.approx(face)
+            assert np.all(region.vertices @ region.clearance[0, :3] <= region.clearance[0, 3])
     # the start is underneath the obstacle and the goal above it
-    low, high = obstacle.center - obstacle.half_extents, obstacle.center + obstacle.half_extents
     assert low[1] < terrain.start_com[1] < high[1] and terrain.start_com[2] < low[2]
     assert terrain.goal_com[2] > high[2]
 
@@ -83,6 +90,13 @@ def test_scenarios_round_trip_through_a_file(tmp_path):
     loaded = Terrain.load(tmp_path / "t.json")
     assert [r.name for r in loaded.regions] == [r.name for r in terrain.regions]
     assert np.allclose(loaded.boxes[-1].center, terrain.boxes[-1].center)
+    for a, b in zip(loaded.regions, terrain.regions):
+        np.testing.assert_array_equal(a.clearance, b.clearance)
+    yaml_path = tmp_path / "t.yaml"
+    terrain.with_mu(0.7).save(yaml_path)
+    again = Terrain.load(yaml_path)
+    assert all(r.mu == 0.7 for r in again.regions)
+    assert all(np.array_equal(a.clearance, b.clearance) for a, b in zip(again.regions, terrain.regions))
 
 
 def test_bad_scenario_arguments_raise():
@@ -92,3 +106,10 @@ def test_bad_scenario_arguments_raise():
         scenarios.parallel(mu=0.0)
     with pytest.raises(InvalidInputError):
         scenarios.by_name("tree")
+    region = scenarios.parallel().regions[0]
+    from dataclasses import replace
+
+    with pytest.raises(InvalidInputError, match="clearance"):
+        replace(region, clearance=[[0.0, 0.0, 0.0, 1.0]])
+    with pytest.raises(InvalidInputError, match="clearance"):
+        replace(region, clearance=[0.0, 0.0, 1.0])
