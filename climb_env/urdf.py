@@ -17,7 +17,8 @@ hip mounting come from the dataclass, so they cannot drift apart (DESIGN §2). T
 
 Each leg's mass ``leg_mass`` is split into :data:`TOE_MASS_FRACTION` for the toe and the rest over
 the coxa, femur and tibia in proportion to their lengths; the body carries ``mass - 6 leg_mass``.
-Inertias are those of solid cylinders and spheres and are written in the file (load it with
+Inertias are those of solid cylinders and spheres (each leg link also carries its servo's rotor,
+``HexapodParams.rotor_inertia``) and are written in the file (load it with
 ``URDF_USE_INERTIA_FROM_FILE``).
 """
 
@@ -159,7 +160,11 @@ def hexapod_urdf(params: HexapodParams | None = None) -> str:
         segments = (("coxa", p.coxa_length, masses.coxa), ("femur", p.femur_length, masses.femur),
                     ("tibia", p.tibia_length, masses.tibia))
         for suffix, length, mass in segments:
-            inertia = _cylinder_inertia(mass, r, length, "x")
+            # plus the driving servo's rotor, a thin disc: rotor_inertia about the joint axis (z for
+            # the coxa, y for femur and tibia), half of it about the two other axes
+            rotor = np.full(3, p.rotor_inertia / 2)
+            rotor[2 if suffix == "coxa" else 1] = p.rotor_inertia
+            inertia = tuple(np.add(_cylinder_inertia(mass, r, length, "x"), rotor))
             if suffix == "tibia":
                 shape = _capsule_along_x(0.0, tibia_end, r, "leg", True, visual_radius=0.6 * r,
                                          visual_end=length)

@@ -68,6 +68,12 @@ class HexapodParams:
     """Servo P gain of coxa, femur and tibia, the ``k`` of eq. 1 [N m/rad]."""
     joint_damping: float = 1.0
     """Servo D gain used by the simulator [N m s/rad]."""
+    rotor_inertia: float = 0.005
+    """Simulator only: each servo's rotor inertia reflected through its gearbox (the armature), about
+    the joint axis [kg m^2], added to the link the joint drives. A geared servo's rotor outweighs
+    these light links; without it a stretched, unloaded leg has a femur-tibia mode so light that
+    the explicit PD loop at 1/240 s goes unstable (torques alternating in sign and growing to the
+    limit within a control step)."""
     coxa_limit: float = np.deg2rad(80.0)
     """Coxa yaw range is [-coxa_limit, coxa_limit] around the mount direction [rad]."""
     femur_limits: tuple[float, float] = (np.deg2rad(-120.0), np.deg2rad(135.0))
@@ -83,11 +89,11 @@ class HexapodParams:
     gravity: float = 9.81
     """Gravitational acceleration [m/s^2]."""
     body_thickness: float = 0.06
-    """Simulator only: thickness of the body plate [m]."""
+    """Thickness of the body plate [m] (the simulator's shape; the posture planner's clearance)."""
     link_radius: float = 0.02
-    """Simulator only: radius of the leg link capsules [m]."""
+    """Radius of the leg link capsules [m] (the simulator's shape; the posture planner's clearance)."""
     toe_radius: float = 0.015
-    """Simulator only: radius of the toe sphere [m]."""
+    """Radius of the toe sphere [m] (the simulator's shape; the posture planner's clearance)."""
 
     def __post_init__(self) -> None:
         positive = ("coxa_length", "femur_length", "tibia_length", "mass", "tau_max",
@@ -102,6 +108,9 @@ class HexapodParams:
         for name in ("mount_yaw", "workspace_yaw"):
             if np.shape(getattr(self, name)) != (N_LEGS,):
                 raise InvalidInputError(f"HexapodParams.{name} must have 6 entries, one per leg")
+        if not np.isfinite(self.rotor_inertia) or self.rotor_inertia < 0:
+            raise InvalidInputError(
+                f"HexapodParams.rotor_inertia must be >= 0 [kg m^2], got {self.rotor_inertia}")
         if np.shape(self.joint_stiffness) != (3,) or min(self.joint_stiffness) <= 0:
             raise InvalidInputError("joint_stiffness must be three positive gains [N m/rad]")
         if self.workspace_radius <= 0:

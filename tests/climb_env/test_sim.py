@@ -128,11 +128,15 @@ def test_contact_points_are_a_toe_radius_from_the_toe_centres(held, hexapod):
     np.testing.assert_allclose(distance, hexapod.params.toe_radius, atol=1e-3)
 
 
-def test_zero_preload_falls(parallel, hexapod):
-    """Targets equal to the current angles exert no force on the walls: the robot drops."""
+def test_toes_pulled_off_the_walls_fall(parallel, hexapod):
+    """Servo targets that pull every toe 2 cm off its wall leave nothing to hold the robot: it drops.
+    (Zero preload is not enough: the body sags a few cm and the sag itself presses the toes on.)"""
     _, q, _, _ = braced_start(parallel, hexapod)
+    off = np.array([hexapod.inverse_kinematics(leg, hexapod.forward_kinematics(leg, q[leg])
+                                               - 0.02 * np.sign(hexapod.forward_kinematics(leg, q[leg])[0])
+                                               * np.array([1.0, 0.0, 0.0])) for leg in range(6)])
     with ClimbSim(parallel, hexapod.params) as sim:
-        sim.reset(parallel.start_com, np.eye(3), q)
+        sim.reset(parallel.start_com, np.eye(3), q, off)
         for _ in range(int(round(1.0 / sim.control_dt))):
             sim.step()
         drop = parallel.start_com[2] - sim.body_state().position[2]
@@ -281,3 +285,30 @@ def test_body_orientation_round_trips_through_pybullet(rng):
         rotation = rotation_matrix(rpy)
         back = np.array(pb.getMatrixFromQuaternion(_quaternion_from_matrix(rotation))).reshape(3, 3)
         np.testing.assert_allclose(back, rotation, atol=1e-12)
+
+
+def test_rotor_inertia_keeps_a_stretched_swinging_leg_stable():
+    """A stretched, unloaded leg bent quickly (a swing's retract) needs a few N m; without the
+    servos' rotor inertia its light femur-tibia mode makes the explicit PD loop ring up, torques
+    alternating in sign from substep to substep, to most of the limit."""
+    from dataclasses import replace
+
+    from planner.robot import HexapodParams
+
+    far = scenarios.parallel(gap=3.0)            # walls out of reach: the legs swing freely
+    q = np.tile([0.0, 0.23, -0.735], (6, 1))     # stretched sideways, as toward a wide gap
+    bend = np.array([0.0, 0.23, -0.35])          # then bend the knee over 10 control steps
+    peaks = {}
+    for rotor in (0.0, HexapodParams().rotor_inertia):
+        params = replace(HexapodParams(), rotor_inertia=rotor, joint_damping=0.5)  # the env's kd
+        with ClimbSim(far, params) as sim:
+            sim.reset(far.start_com, np.eye(3), q)
+            peak = 0.0
+            for k in range(10):
+                sim.set_joint_targets(q + (k + 1) / 10 * bend)
+                sim.step()
+                peak = max(peak, float(sim.peak_torques[:, 1:].max()))
+        peaks[rotor] = peak
+    tau_max = HexapodParams().tau_max
+    assert peaks[HexapodParams().rotor_inertia] < 0.25 * tau_max
+    assert peaks[0.0] > 0.5 * tau_max

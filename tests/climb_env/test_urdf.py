@@ -2,6 +2,7 @@
 
 import os
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 
 import numpy as np
 import pybullet as pb
@@ -82,6 +83,23 @@ def test_inertias_are_written_and_physical():
         assert float(link.find("inertial/mass").get("value")) > 0
         assert min(ixx, iyy, izz) > 0
         assert ixx + iyy >= izz and iyy + izz >= ixx and izz + ixx >= iyy, link.get("name")
+
+
+def test_each_leg_link_carries_its_servo_rotor_about_the_joint_axis():
+    params = HexapodParams()
+    with_rotor = ET.fromstring(hexapod_urdf(params))
+    without = ET.fromstring(hexapod_urdf(replace(params, rotor_inertia=0.0)))
+    for link, bare in zip(with_rotor.findall("link"), without.findall("link")):
+        name = link.get("name")
+        added = [float(link.find("inertial/inertia").get(k)) - float(bare.find("inertial/inertia").get(k))
+                 for k in ("ixx", "iyy", "izz")]
+        axis, other = params.rotor_inertia, params.rotor_inertia / 2
+        if name.endswith(("femur", "tibia")):
+            assert added == pytest.approx([other, axis, other])
+        elif name.endswith("coxa"):
+            assert added == pytest.approx([other, other, axis])
+        else:
+            assert added == pytest.approx([0.0, 0.0, 0.0]), name
 
 
 def test_joint_limits_and_effort_come_from_the_dataclass(client, tmp_path):
