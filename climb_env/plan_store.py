@@ -58,7 +58,7 @@ def shipped_plan(name: str) -> ClimbPlan:
         return ClimbPlan.load(path)
     warnings.warn(f"no shipped plan at {path}: planning {name!r} now (run `python -m climb_env "
                   "make-plans` to ship one)", stacklevel=2)
-    return make_plan(scenarios.by_name(name))
+    return make_plan(scenarios.by_name(name), scenarios.ROUNDS[name])
 
 
 def make_plans(names=None, folder: Path = PLAN_DIR) -> dict[str, ClimbPlan]:
@@ -66,7 +66,7 @@ def make_plans(names=None, folder: Path = PLAN_DIR) -> dict[str, ClimbPlan]:
     folder.mkdir(parents=True, exist_ok=True)
     result = {}
     for name in names if names is not None else sorted(scenarios.BUILT_IN):
-        plan = make_plan(scenarios.by_name(name))
+        plan = make_plan(scenarios.by_name(name), scenarios.ROUNDS[name])
         if not plan.found:
             raise RuntimeError(f"scenario {name!r}: the planner found no climb: {plan.reason}")
         plan.save(folder / f"{name}.json")

@@ -16,7 +16,7 @@ def test_shipped_plan_is_of_the_built_in_terrain_and_robot(name):
     assert plan.found, plan.reason
     assert plan.terrain.to_dict() == scenarios.by_name(name).to_dict()
     assert plan.params == HexapodParams()
-    assert plan.rounds == default_rounds(plan.terrain)
+    assert plan.rounds == scenarios.ROUNDS[name]
     np.testing.assert_allclose(plan.com[0], plan.terrain.start_com, atol=1e-6)
     # The goal is a cost of the posture planner, not a constraint: the plan climbs most of the way.
     climb = plan.terrain.goal_com[2] - plan.terrain.start_com[2]
@@ -53,7 +53,7 @@ def test_the_posture_planner_still_makes_the_shipped_postures(name):
     see a posture-planner change: the shipped plans were once stale by 3 mm on steps and 17 cm on
     obstacle). Fails after a planner change: run ``python -m climb_env make-plans``."""
     shipped = shipped_plan(name)
-    again = make_plan(scenarios.by_name(name))
+    again = make_plan(scenarios.by_name(name), scenarios.ROUNDS[name])
     assert again.regions == shipped.regions
     np.testing.assert_allclose(again.com, shipped.com, atol=1e-4)
     np.testing.assert_allclose(again.toes, shipped.toes, atol=1e-4)
@@ -63,6 +63,10 @@ def test_the_posture_planner_still_makes_the_shipped_postures(name):
 def test_default_rounds_cover_the_climb_at_the_step_bounds():
     assert default_rounds(scenarios.steps()) == 6  # 0.6 m at 0.1 m per round
     assert default_rounds(scenarios.parallel(climb=0.1)) == 1
+    # the built-ins' rounds are these, except where the obstacle's detour needs more
+    for name, rounds in scenarios.ROUNDS.items():
+        expected = default_rounds(scenarios.by_name(name))
+        assert rounds == expected if name != "obstacle" else rounds > expected
 
 
 def test_unknown_scenario_is_refused():
