@@ -262,8 +262,7 @@ class GaitController:
         body: otherwise each new foothold lands off by the body's error, the next equilibrium
         sits further off, and the error grows round after round. Returns (6, 3) [rad]."""
         command = self.command(step)
-        forces = np.array(forces, dtype=float)
-        forces[~command.in_stance] = 0.0
+        forces = np.where(command.in_stance[:, None], np.asarray(forces, dtype=float), 0.0)  # a new array
         if command.phase in ("unload", "preload"):
             segment = self.segments[self._segment_of_step[step]]
             if step == segment.start or self._blend_segment is not segment:

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 import warnings
 from dataclasses import dataclass
 
@@ -101,6 +102,7 @@ explicit PD of a leg swinging free at 1/240 s is unstable (the femur-tibia mode 
 substep and grows to the torque limit within a control step); 0.5 is stable in swing and holds
 the braced robot."""
 OBS_SIZE = 86
+_PHASE_ONE_HOT = dict(zip(PHASES, np.eye(len(PHASES))))
 
 
 @dataclass(frozen=True)
@@ -263,6 +265,7 @@ class TwoWallClimbEnv(gym.Env):
         low, high = NORMAL_FORCE_RANGE
         self._action_scale = np.tile([(high - low) / 2, TANGENT_FORCE_MAX, TANGENT_FORCE_MAX], N_LEGS)
         self._action_offset = np.tile([(high + low) / 2, 0.0, 0.0], N_LEGS)
+        self._action_affine = tuple(zip(self._action_scale.tolist(), self._action_offset.tolist()))  # floats
         self.action_space = spaces.Box(-1.0, 1.0, (3 * N_LEGS,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
         path = np.diff(plan.com, axis=0)
@@ -332,12 +335,12 @@ class TwoWallClimbEnv(gym.Env):
         self._step = 0
         self._command = first
         self._frames = first.frames
-        self._anchors = self.sim.toe_positions()
-        self._toes = self._anchors.copy()
-        self._progress = self._path_progress(self.sim.body_state().position)
+        # Toe positions as plain floats, 18 leg-major [m]: where each toe is, and where it was placed.
+        self._anchors = self._toe_values = self.sim.toe_positions().ravel().tolist()
+        self._readout()
+        self._progress = self._path_progress(self._body.position)
         self._max_slip = 0.0
         self._started = True
-        self._readout()
         return self._observation(), self._info(0.0)
 
     def _fallback_forces(self, stance: Stance) -> np.ndarray:
@@ -356,9 +359,15 @@ class TwoWallClimbEnv(gym.Env):
         Uses the contact frames of the footholds the next step applies it at; entries are clipped
         to [-1, 1].
         """
-        a = np.minimum(np.maximum(np.asarray(action, dtype=float).reshape(3 * N_LEGS), -1.0), 1.0)
-        local = (a * self._action_scale + self._action_offset).reshape(N_LEGS, 3)
-        return np.einsum("lij,li->lj", self._upcoming().frames, local)
+        values = np.asarray(action, dtype=float).reshape(3 * N_LEGS).tolist()
+        return self._forces(values, self._upcoming().frames)
+
+    def _forces(self, values: list[float], frames: np.ndarray) -> np.ndarray:
+        """:meth:`action_to_forces` of an action's 18 entries as plain floats, in ``frames`` (6, 3, 3)."""
+        # Clipped, scaled and offset as plain floats: numpy's per-call cost dominates on 18 values.
+        local = [(-1.0 if v < -1.0 else (1.0 if v > 1.0 else v)) * scale + offset
+                 for v, (scale, offset) in zip(values, self._action_affine)]
+        return np.einsum("lij,li->lj", frames, np.array(local).reshape(N_LEGS, 3))
 
     def forces_to_action(self, forces) -> np.ndarray:
         """The action asking for ``forces`` (6, 3) [N, world frame], clipped to [-1, 1], (18,) float32."""
@@ -419,7 +428,8 @@ class TwoWallClimbEnv(gym.Env):
         if a.shape != (3 * N_LEGS,):
             raise ValueError(f"action must have shape (18,) (contact forces of the six toes, leg-major), "
                              f"got {a.shape}")
-        if not math.isfinite(float(a.sum())):
+        values = a.tolist()
+        if not math.isfinite(sum(values)):
             bad = np.flatnonzero(~np.isfinite(a)).tolist()
             raise ValueError(f"action contains NaN or inf at entries {bad}; an action must be finite, "
                              "in [-1, 1] (see climb_env.env for its layout)")
@@ -427,7 +437,7 @@ class TwoWallClimbEnv(gym.Env):
         command = self.controller.command(step)
         stance_legs = command.in_stance
         self._frames = command.frames
-        forces = self.action_to_forces(a)
+        forces = self._forces(values, command.frames)  # command is _upcoming() here
         body_error = self._body.position - command.com
         try:
             targets = self.controller.joint_targets(step, forces, body_error)
@@ -437,7 +447,6 @@ class TwoWallClimbEnv(gym.Env):
             return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
         self.sim.set_joint_targets(targets)
         self.sim.step()
-        previous_toes = self._toes
         previous_mask = self._command.in_stance
         self._command = command
         self._step = step + 1
@@ -450,28 +459,36 @@ class TwoWallClimbEnv(gym.Env):
             terminated, reason = True, "physics: the simulator returned a non-finite state"
             return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
 
-        # Toes that (re)join the stance, or carry no load, are anchored where they are now.
-        loaded = stance_legs & (self._normal >= SLIP_LOAD)
-        free = ~loaded | ~previous_mask
-        self._anchors[free] = self._toes[free]
-        moved, slip = _row_norms(np.concatenate([self._toes - previous_toes, self._toes - self._anchors])
-                                 ).reshape(2, N_LEGS)
-        moved[free] = 0.0
-        slip[~stance_legs] = 0.0
-        self._max_slip = max(self._max_slip, float(slip.max()))
+        # The per-toe bookkeeping in plain floats: numpy's per-call cost dominates on six toes.
+        # Toes that (re)join the stance, or carry no load, are anchored where they are now (their
+        # slip is zero); the others (held: loaded now and in the stance before) keep their anchors.
+        stance = stance_legs.tolist()
+        loaded = self._loaded(stance)
+        held = [now and before for now, before in zip(loaded, previous_mask.tolist())]
+        self._anchors = [anchor if held[i // 3] else toe
+                         for i, (anchor, toe) in enumerate(zip(self._anchors, self._toe_values))]
+        moved = [m if h else 0.0 for m, h in zip(self._toe_moved, held)]
+        slip = [d if h else 0.0 for d, h in zip(self._toe_drift, held)]
+        slip_max = max(slip)
+        self._max_slip = max(self._max_slip, slip_max)
 
         progress = self._path_progress(self._body.position)
         reward_progress = PROGRESS_REWARD * (progress - self._progress)
         self._progress = progress
-        reward_slip = -SLIP_PENALTY * float(moved.sum())
-        over = np.maximum(self._peak / self.hexapod.params.tau_max - TORQUE_SOFT_LIMIT, 0.0)
-        reward_torque = -TORQUE_PENALTY * float(over.sum())
-        reward_effort = -EFFORT_PENALTY * float(np.sum(a.reshape(N_LEGS, 3)[stance_legs] ** 2))
+        reward_slip = -SLIP_PENALTY * sum(moved)
+        tau_max = self.hexapod.params.tau_max
+        # The excess is zero unless a servo went above the soft limit: no array arithmetic then.
+        excess = (float(np.maximum(self.sim.peak_torques / tau_max - TORQUE_SOFT_LIMIT, 0.0).sum())
+                  if self._peak_torque / tau_max > TORQUE_SOFT_LIMIT else 0.0)
+        reward_torque = -TORQUE_PENALTY * excess
+        squares = [v * v for leg, used in enumerate(stance) if used for v in values[3 * leg:3 * leg + 3]]
+        # numpy's pairwise sum: on 15-18 terms a plain sum() rounds differently.
+        reward_effort = -EFFORT_PENALTY * float(np.add.reduce(squares))
         reward = reward_progress + reward_slip + reward_torque + reward_effort
 
         s_mu, s_tau = self._safety_factors(loaded)
-        at_limit = float(self._peak.max()) >= self.hexapod.params.tau_max * (1 - 1e-6)
-        cost = 1.0 if (moved.max() > SLIP_COST or at_limit or s_mu < 1.0) else 0.0
+        at_limit = self._peak_torque >= tau_max * (1 - 1e-6)
+        cost = 1.0 if (max(moved) > SLIP_COST or at_limit or s_mu < 1.0) else 0.0
 
         drop = command.com[2] - self._body.position[2]
         tilt = self._tilt()
@@ -479,42 +496,49 @@ class TwoWallClimbEnv(gym.Env):
             terminated, reason = True, f"fall: the body is {drop:.3f} m below its planned height"
         elif tilt > MAX_TILT:
             terminated, reason = True, f"fall: the body is tilted {math.degrees(tilt):.1f} deg from plan"
-        elif slip.max() > MAX_SLIP:
-            leg = int(np.argmax(slip))
+        elif slip_max > MAX_SLIP:
+            leg = slip.index(slip_max)
             terminated, reason = True, f"slip: stance toe {leg} slid {slip[leg]:.3f} m"
         success = not terminated and self._step >= self.controller.n_steps
         if success:
             terminated, reason = True, "success: the plan is complete"
         terms = (reward_progress, reward_slip, reward_torque, reward_effort)
-        info = self._info(cost, terms, s_mu, s_tau, reason=reason, success=success, slip=float(slip.max()))
+        info = self._info(cost, terms, s_mu, s_tau, reason=reason, success=success, slip=slip_max)
         return self._observation(), float(reward), terminated, False, info
 
     # --- measurements -------------------------------------------------------------------
 
     def _readout(self) -> bool:
-        sim = self.sim
-        self._body = sim.body_state()
-        self._q, self._qdot = sim.joint_states()
-        self._toes = sim.toe_positions()
-        self._contacts = sim.toe_contacts()
-        self._peak = sim.peak_torques
-        self._normal = _row_norms(self._contacts.normal)
-        self._tangential = _row_norms(self._contacts.friction)
-        # A blow-up shows in every one of these; one sum is finite exactly when each value is
-        # (they are far from overflowing).
-        total = float(self._body.position.sum() + self._body.angular_velocity.sum() + self._qdot.sum()
-                      + self._contacts.normal.sum() + self._contacts.friction.sum())
-        return math.isfinite(total) and math.isfinite(float(self._q.sum() + self._toes.sum()))
+        """Read the simulator after a step; False when its state is not finite (a blow-up).
 
-    def _safety_factors(self, legs: np.ndarray) -> tuple[float, float]:
-        """Measured S_mu over the loaded stance toes ``legs`` (6,) bool (0 when none is loaded) and
+        Besides the state, measures the magnitudes of each toe's normal and friction forces
+        (``_normal``, ``_tangential`` [N]), of its motion since the last readout (``_toe_moved``)
+        and of its offset from its anchor (``_toe_drift`` [m]), all in one row-norm computation.
+        """
+        r = self.sim.readout()
+        self._body, self._contacts, self._peak_torque = r.body, r.contacts, r.peak_torque
+        self._q, self._qdot, self._toes = r.joint_angles, r.joint_velocities, r.toe_positions
+        toes = r.toe_positions.ravel().tolist()
+        offsets = list(map(operator.sub, toes + toes, self._toe_values + self._anchors))
+        norms = _row_norms(np.concatenate((r.contacts.normal, r.contacts.friction,
+                                           np.array(offsets).reshape(2 * N_LEGS, 3)))).tolist()
+        self._normal, self._tangential = norms[:N_LEGS], norms[N_LEGS:2 * N_LEGS]
+        self._toe_moved, self._toe_drift = norms[2 * N_LEGS:3 * N_LEGS], norms[3 * N_LEGS:]
+        self._toe_values = toes
+        return r.finite
+
+    def _loaded(self, in_stance: list[bool]) -> list[bool]:
+        """Which of the legs ``in_stance`` (6 bools) press with at least :data:`SLIP_LOAD`."""
+        return [used and n >= SLIP_LOAD for used, n in zip(in_stance, self._normal)]
+
+    def _safety_factors(self, legs: list[bool]) -> tuple[float, float]:
+        """Measured S_mu over the loaded stance toes ``legs`` (6 bools; 0 when none is loaded) and
         S_tau over every servo (the torques actually applied); both capped at 1e3."""
         # Plain floats: numpy's per-call cost dominates on at most six toes.
         ratios = [mu * n / max(t, 1e-12) for used, mu, n, t in
-                  zip(legs.tolist(), self._mu.tolist(), self._normal.tolist(), self._tangential.tolist())
-                  if used]
+                  zip(legs, self._mu.tolist(), self._normal, self._tangential) if used]
         s_mu = min(min(ratios), 1e3) if ratios else 0.0
-        peak = float(self._peak.max())
+        peak = self._peak_torque
         s_tau = min(self.hexapod.params.tau_max / peak, 1e3) if peak > 0 else 1e3
         return s_mu, s_tau
 
@@ -533,32 +557,31 @@ class TwoWallClimbEnv(gym.Env):
         return (self._path_before[j] + along * length) / self._path_total
 
     def _observation(self, safe: bool = False) -> np.ndarray:
-        command, body, obs = self._command, self._body, np.empty(OBS_SIZE)
-        relative = command.rotation_body_to_world.T @ body.rotation_body_to_world
-        obs[0:3] = body.position - command.com
-        obs[3:6] = 0.5 * (relative[2, 1] - relative[1, 2]), 0.5 * (relative[0, 2] - relative[2, 0]), \
-            0.5 * (relative[1, 0] - relative[0, 1])
-        obs[6:9] = body.linear_velocity
-        obs[9:12] = body.angular_velocity
-        obs[12:30] = self._q.ravel()
-        obs[30:48] = self._qdot.ravel()
+        command, body = self._command, self._body
+        # The vector part of R_plan^T R, from its entries as plain floats.
+        (_, r01, r02), (r10, _, r12), (r20, r21, _) = (
+            command.rotation_body_to_world.T @ body.rotation_body_to_world).tolist()
         local = np.einsum("lij,lj->li", self._frames, self._contacts.forces)
-        obs[48:66] = local.ravel() / self.hexapod.params.weight
-        obs[66:72] = self._contacts.in_contact
-        obs[72:78] = self._upcoming().in_stance  # the legs whose entries the next action uses
-        obs[78] = self._step / self.controller.n_steps
-        obs[79:86] = 0.0
-        obs[79 + PHASES.index(command.phase)] = 1.0
+        # One concatenation (the table of the module docstring, in order) instead of a slice
+        # assignment per entry, cast to float32 as it goes (after nan_to_num when safe).
+        obs = np.concatenate((
+            body.position - command.com,
+            (0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)),
+            body.linear_velocity, body.angular_velocity, self._q, self._qdot,
+            local / self.hexapod.params.weight,
+            self._contacts.in_contact,
+            self._upcoming().in_stance,  # the legs whose entries the next action uses
+            (self._step / self.controller.n_steps,),
+            _PHASE_ONE_HOT[command.phase]), axis=None, dtype=np.float64 if safe else np.float32)
         if safe:
-            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-        return obs.astype(np.float32)
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
+        return obs
 
     def _info(self, cost: float, terms=(0.0, 0.0, 0.0, 0.0), s_mu: float | None = None,
               s_tau: float | None = None, *, reason: str = "", success: bool = False,
               slip: float = 0.0) -> dict:
         if s_mu is None:
-            loaded = self._command.in_stance & (self._normal >= SLIP_LOAD)
-            s_mu, s_tau = self._safety_factors(loaded)
+            s_mu, s_tau = self._safety_factors(self._loaded(self._command.in_stance.tolist()))
         info = {"reward_progress": terms[0], "reward_slip": terms[1], "reward_torque": terms[2],
                 "reward_effort": terms[3], "cost": cost, "s_mu": s_mu, "s_tau": s_tau,
                 "instant": self._command.instant, "phase": self._command.phase,

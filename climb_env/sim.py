@@ -97,13 +97,43 @@ class ToeContacts:
         return np.linalg.norm(self.normal, axis=1)
 
 
+@dataclass(frozen=True)
+class Readout:
+    """Everything :meth:`ClimbSim.readout` measures after a control step.
+
+    Attributes:
+        body: pose and velocity of the body.
+        joint_angles: (6, 3) [rad].
+        joint_velocities: (6, 3) [rad/s].
+        toe_positions: centres of the toe spheres in the world frame, (6, 3) [m].
+        contacts: the walls' forces on the toes during the last substep.
+        peak_torque: largest |torque| of any servo over the last control step's substeps [N m].
+        finite: whether the body position and angular velocity, the joint states, the toe
+            positions and the contact forces are all finite (a blow-up shows in every one of them).
+    """
+
+    body: BodyState
+    joint_angles: np.ndarray
+    joint_velocities: np.ndarray
+    toe_positions: np.ndarray
+    contacts: ToeContacts
+    peak_torque: float
+    finite: bool
+
+
 def _joint_array(value, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
+    """``value`` as a new (6, 3) float array, checked for shape and finiteness."""
+    array = np.array(value, dtype=float)
     if array.shape != (N_LEGS, 3):
         raise ValueError(f"{name} must have shape (6, 3) (legs LF..RB x coxa/femur/tibia), got {array.shape}")
-    if not math.isfinite(float(array.sum())):  # one sum: cheaper than isfinite on every entry
+    if not math.isfinite(np.add.reduce(array, axis=None)):  # one sum: cheaper than isfinite on every entry
         raise ValueError(f"{name} contains NaN or inf: {array.tolist()}")
     return array
+
+
+def _body_state(data: np.ndarray) -> BodyState:
+    """The body state of the 22 values of ``ClimbSim._body_values``, as views of ``data``."""
+    return BodyState(data[0:3], data[3:7], data[13:22].reshape(3, 3), data[7:10], data[10:13])
 
 
 def _quaternion_from_matrix(rotation: np.ndarray) -> tuple[float, float, float, float]:
@@ -411,7 +441,7 @@ class ClimbSim:
 
     def set_joint_targets(self, joint_targets) -> None:
         """Servo set-points q_des for the following steps, (6, 3) [rad]."""
-        self._targets = _joint_array(joint_targets, "joint_targets").reshape(N_JOINTS).copy()
+        self._targets = _joint_array(joint_targets, "joint_targets").reshape(N_JOINTS)
 
     @property
     def joint_targets(self) -> np.ndarray:
@@ -428,6 +458,7 @@ class ClimbSim:
         c, robot, ids = self._client, self._robot, self._joint_ids
         gains = tuple(zip(self._kp.tolist(), self._kd.tolist(), self._targets.tolist(), strict=True))
         limit = self._tau_max
+        # Looked up per call, not at import, so that a wrapped pb.stepSimulation (bench/env_step.py) is used.
         get_states, set_motors, step = pb.getJointStates, pb.setJointMotorControlArray, pb.stepSimulation
         torque_mode = pb.TORQUE_CONTROL
         history = self._torque_history
@@ -461,23 +492,49 @@ class ClimbSim:
 
     # --- readout ------------------------------------------------------------------------------
 
+    def readout(self) -> Readout:
+        """The body, joints, toes, contacts and peak torque now: what a control step's caller reads,
+        from one query of each and a single array conversion. Right after the physics substeps
+        every numpy call costs several µs; this saves ≈ 30 µs a step over the methods one by one."""
+        body = self._body_values()
+        states = self._current_joint_states()
+        q, qdot = [s[0] for s in states], [s[1] for s in states]
+        toes = self._toe_values()
+        normal_and_friction, points, touching, other = self._contact_sums()
+        # One sum is finite exactly when each value is (they are far from overflowing).
+        finite = math.isfinite(sum(body[0:3]) + sum(body[10:13]) + sum(q) + sum(qdot) + sum(toes)
+                               + sum(normal_and_friction))
+        data = np.array(body + q + qdot + toes + normal_and_friction + points)
+        # After the body's 22 values, 36 rows of 3: q, qdot, toes, normal, friction, points (6 each).
+        rows = data[22:].reshape(6 * N_LEGS, 3)
+        contacts = ToeContacts(rows[18:24], rows[24:30], np.array(touching), rows[30:36], other)
+        return Readout(_body_state(data), rows[0:6], rows[6:12], rows[12:18], contacts, self.peak_torque,
+                       finite)
+
     def body_state(self) -> BodyState:
         """Pose and velocity of the body now."""
-        c = self._client
-        position, orientation = pb.getBasePositionAndOrientation(self._robot, physicsClientId=c)
-        linear, angular = pb.getBaseVelocity(self._robot, physicsClientId=c)
-        rotation = pb.getMatrixFromQuaternion(orientation, physicsClientId=c)
-        data = np.array(position + orientation + linear + angular + rotation)  # one conversion
-        return BodyState(data[0:3], data[3:7], data[13:22].reshape(3, 3), data[7:10], data[10:13])
+        return _body_state(np.array(self._body_values()))
+
+    def _body_values(self) -> list[float]:
+        """Body position, orientation, linear and angular velocity and rotation matrix (row-major),
+        22 floats in that order."""
+        c, robot = self._client, self._robot
+        position, orientation = pb.getBasePositionAndOrientation(robot, c)
+        linear, angular = pb.getBaseVelocity(robot, c)
+        return [*position, *orientation, *linear, *angular, *pb.getMatrixFromQuaternion(orientation, c)]
 
     def joint_states(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles [rad] and velocities [rad/s] now, each (6, 3)."""
+        states = self._current_joint_states()
+        both = np.array([s[0] for s in states] + [s[1] for s in states]).reshape(2, N_LEGS, 3)
+        return both[0], both[1]
+
+    def _current_joint_states(self) -> list:
+        """PyBullet's joint states now (those read after the last substep, if still valid)."""
         states = self._joint_state_cache
         if states is None:
             states = pb.getJointStates(self._robot, self._joint_ids, physicsClientId=self._client)
-        q = np.array([s[0] for s in states]).reshape(N_LEGS, 3)
-        qdot = np.array([s[1] for s in states]).reshape(N_LEGS, 3)
-        return q, qdot
+        return states
 
     @property
     def applied_torques(self) -> np.ndarray:
@@ -491,15 +548,30 @@ class ClimbSim:
         """Largest |torque| of each joint over the substeps of the last control step, (6, 3) [N m]."""
         if not self._torque_history:
             return np.zeros((N_LEGS, 3))
+        return self._abs_torques().max(axis=0).reshape(N_LEGS, 3)
+
+    @property
+    def peak_torque(self) -> float:
+        """Largest |torque| of any joint over the substeps of the last control step [N m]
+        (``peak_torques.max()`` without the per-joint array)."""
+        if not self._torque_history:
+            return 0.0
+        return float(np.maximum.reduce(self._abs_torques(), axis=None))
+
+    def _abs_torques(self) -> np.ndarray:
+        """|torque| of every joint at every substep of the last control step, (substeps, 18) [N m]."""
         history = self._torque_history
         flat = np.fromiter(itertools.chain.from_iterable(history), float, len(history) * N_JOINTS)
-        return np.abs(flat.reshape(len(history), N_JOINTS)).max(axis=0).reshape(N_LEGS, 3)
+        return np.abs(flat, out=flat).reshape(len(history), N_JOINTS)
 
     def toe_positions(self) -> np.ndarray:
         """Centres of the toe spheres in the world frame, (6, 3) [m]."""
+        return np.array(self._toe_values()).reshape(N_LEGS, 3)
+
+    def _toe_values(self) -> list[float]:
         states = pb.getLinkStates(self._robot, self._toe_ids, computeForwardKinematics=1,
                                   physicsClientId=self._client)
-        return np.array([s[4] for s in states])
+        return [v for s in states for v in s[4]]
 
     def toe_velocities(self) -> np.ndarray:
         """Velocities of the toe centres in the world frame, (6, 3) [m/s]."""
@@ -509,8 +581,16 @@ class ClimbSim:
 
     def toe_contacts(self) -> ToeContacts:
         """Contact forces the walls exerted on the toes during the last substep (world frame)."""
+        normal_and_friction, points, touching, other = self._contact_sums()
+        data = np.array(normal_and_friction + points).reshape(3, N_LEGS, 3)
+        return ToeContacts(data[0], data[1], np.array(touching), data[2], other)
+
+    def _contact_sums(self) -> tuple[list[float], list[float], list[bool], int]:
+        """The walls' contact points on the robot summed per toe, as flat leg-major lists: the
+        normal forces then the friction forces (36), the contact points weighted by normal force
+        (18, NaN without contact), which toes touch (6), and the points on non-toe links."""
         # Accumulated in plain Python: numpy on 3-vectors per contact point costs 15x the query.
-        sums = [[0.0] * 10 for _ in range(N_LEGS)]  # normal (3), friction (3), force * point (3), force
+        forces, points, totals = [0.0] * (6 * N_LEGS), [0.0] * (3 * N_LEGS), [0.0] * N_LEGS
         touching = [False] * N_LEGS
         other = 0
         toe_of_link, robot = self._toe_of_link, self._robot
@@ -521,26 +601,26 @@ class ClimbSim:
                     other += 1
                 continue
             touching[leg] = True
-            acc = sums[leg]
             # contactNormalOnB points from the wall (B) to the toe (A): the normal force on A.
             force, (nx, ny, nz), (px, py, pz) = point[9], point[7], point[6]
             f1, (ax, ay, az), f2, (bx, by, bz) = point[10], point[11], point[12], point[13]
-            acc[0] += force * nx
-            acc[1] += force * ny
-            acc[2] += force * nz
-            acc[3] += f1 * ax + f2 * bx
-            acc[4] += f1 * ay + f2 * by
-            acc[5] += f1 * az + f2 * bz
-            acc[6] += force * px
-            acc[7] += force * py
-            acc[8] += force * pz
-            acc[9] += force
+            n, f = 3 * leg, 3 * (N_LEGS + leg)
+            forces[n] += force * nx
+            forces[n + 1] += force * ny
+            forces[n + 2] += force * nz
+            forces[f] += f1 * ax + f2 * bx
+            forces[f + 1] += f1 * ay + f2 * by
+            forces[f + 2] += f1 * az + f2 * bz
+            points[n] += force * px
+            points[n + 1] += force * py
+            points[n + 2] += force * pz
+            totals[leg] += force
         nan = float("nan")
-        for acc in sums:
-            total = acc[9]
-            acc[6:9] = [acc[6] / total, acc[7] / total, acc[8] / total] if total > 0 else [nan, nan, nan]
-        data = np.array(sums)
-        return ToeContacts(data[:, 0:3], data[:, 3:6], np.array(touching), data[:, 6:9], other)
+        for leg, total in enumerate(totals):
+            n = 3 * leg
+            points[n:n + 3] = ([points[n] / total, points[n + 1] / total, points[n + 2] / total]
+                               if total > 0 else [nan, nan, nan])
+        return forces, points, touching, other
 
     # --- rendering ------------------------------------------------------------------------------
 
