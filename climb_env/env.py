@@ -96,11 +96,6 @@ SLIP_LOAD = 5.0
 """Slip is measured on stance toes pressing with at least this normal force [N]: an unloaded toe
 carries nothing, and it slides with the smallest motion of the body (up to ≈ 15 mm on the steps
 climb) without any effect on the robot; its anchor follows it until it is loaded again."""
-SERVO_DAMPING = 0.5
-"""Servo D gain of the simulated joints [N m s/rad]. With ``HexapodParams.joint_damping`` = 1, the
-explicit PD of a leg swinging free at 1/240 s is unstable (the femur-tibia mode flips sign every
-substep and grows to the torque limit within a control step); 0.5 is stable in swing and holds
-the braced robot."""
 OBS_SIZE = 86
 _PHASE_ONE_HOT = dict(zip(PHASES, np.eye(len(PHASES))))
 
@@ -311,7 +306,8 @@ class TwoWallClimbEnv(gym.Env):
         self._mu = np.array([terrain.region(name).mu for name in self.plan.instant_regions[0]])
         self._payload = 0.0 if payload is None else payload
         self.sim.set_body_mass(self._body_mass + self._payload)
-        self.sim.set_gains(kp=self._nominal_kp * (1.0 if scale is None else scale), kd=SERVO_DAMPING)
+        self.sim.set_gains(kp=self._nominal_kp * (1.0 if scale is None else scale),
+                           kd=self.hexapod.params.joint_damping)
         self.controller = self._controller(widen)
         try:
             q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))  # IK of the executed toes

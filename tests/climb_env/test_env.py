@@ -56,11 +56,7 @@ def test_the_expert_neither_slips_nor_saturates_a_servo(steps_climb):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["parallel", "angled", pytest.param("obstacle", marks=pytest.mark.xfail(
-    reason="the legs now keep clear of the obstacle (planner clearance), but executing the 12-round "
-           "plan is marginal: at some lift instants the force planner leaves the diagonal back leg "
-           "nearly unloaded and a stance toe slips (success or a 3 cm slip depending on small "
-           "changes of the expert's settings)", strict=False))])
+@pytest.mark.parametrize("name", ["parallel", "angled", "obstacle"])
 def test_the_expert_climbs_every_built_in_scenario(name):
     env = gym.make("TwoWallClimb-v0", scenario=name)
     record = run_expert(env)

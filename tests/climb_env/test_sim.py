@@ -300,7 +300,7 @@ def test_rotor_inertia_keeps_a_stretched_swinging_leg_stable():
     bend = np.array([0.0, 0.23, -0.35])          # then bend the knee over 10 control steps
     peaks = {}
     for rotor in (0.0, HexapodParams().rotor_inertia):
-        params = replace(HexapodParams(), rotor_inertia=rotor, joint_damping=0.5)  # the env's kd
+        params = replace(HexapodParams(), rotor_inertia=rotor)
         with ClimbSim(far, params) as sim:
             sim.reset(far.start_com, np.eye(3), q)
             peak = 0.0
