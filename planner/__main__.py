@@ -51,7 +51,10 @@ def plan(args: argparse.Namespace) -> int:
     if args.mu is not None:
         terrain = terrain.with_mu(args.mu)
     hexapod = Hexapod()
-    result = plan_climb(terrain, args.rounds, hexapod=hexapod,
+    rounds = args.rounds
+    if rounds is None:
+        rounds = 6 if args.terrain else scenarios.ROUNDS[args.scenario]
+    result = plan_climb(terrain, rounds, hexapod=hexapod,
                         posture_planner=PosturePlanner(hexapod.params, interleaved=args.interleaved),
                         force_planner=ForcePlanner(hexapod, s_mu=args.s_mu, normal_weight=args.normal_weight,
                                                    min_s_tau=args.min_s_tau),
@@ -98,11 +101,14 @@ def main(argv: list[str] | None = None) -> int:
     p_plan = sub.add_parser("plan", help="plan a climb (postures, then forces at every gait instant)")
     p_plan.add_argument("--scenario", choices=sorted(BUILT_IN), default="parallel", help="built-in walls")
     p_plan.add_argument("--terrain", help="a terrain file (JSON or YAML) instead of a built-in scenario")
-    p_plan.add_argument("--rounds", type=int, default=6, help="number of postures M to plan")
+    p_plan.add_argument("--rounds", type=int, default=None,
+                        help="number of postures M to plan (default: the scenario's "
+                             "planner.scenarios.ROUNDS, 6 for a terrain file)")
     p_plan.add_argument("--method", choices=("micp", "nlp"), default="micp", help="posture planner method")
     p_plan.add_argument("--solver", choices=("scip", "bnb", "gurobi"), default="scip",
                         help="MICP solver (gurobi only with a full licence)")
-    p_plan.add_argument("--time-limit", type=float, default=60.0, help="posture solver time limit [s]")
+    p_plan.add_argument("--time-limit", type=float, default=300.0,
+                        help="posture solver time limit [s] (SCIP needs ~90 s on obstacle's 12 rounds)")
     p_plan.add_argument("--mu", type=float, help="override the terrain's friction coefficient")
     p_plan.add_argument("--s-mu", type=float, default=DEFAULT_S_MU, help="friction safety factor S_mu")
     p_plan.add_argument("--normal-weight", type=float, default=0.1, help="force planner weight (w m g)")
