@@ -490,6 +490,8 @@ class Formulation:
                     for kind, at in kinds:
                         bound = bound_of(kind, n, d)
                         c, v, rhs = linear_row(kind, at, leg, n, bound)
+                        if len(c) and np.all(self.ub[c] - self.lb[c] <= 1e-12):   # pinned: a constant
+                            c, v, rhs = c[:0], v[:0], rhs - v @ self.lb[c]
                         if not len(c):
                             feasible &= rhs >= -1e-9
                         elif np.where(v > 0, v * self.ub[c], v * self.lb[c]).sum() > rhs + 1e-12:
