@@ -132,9 +132,9 @@ def test_toes_pulled_off_the_walls_fall(parallel, hexapod):
     """Servo targets that pull every toe 2 cm off its wall leave nothing to hold the robot: it drops.
     (Zero preload is not enough: the body sags a few cm and the sag itself presses the toes on.)"""
     _, q, _, _ = braced_start(parallel, hexapod)
-    off = np.array([hexapod.inverse_kinematics(leg, hexapod.forward_kinematics(leg, q[leg])
-                                               - 0.02 * np.sign(hexapod.forward_kinematics(leg, q[leg])[0])
-                                               * np.array([1.0, 0.0, 0.0])) for leg in range(6)])
+    toes = np.array([hexapod.forward_kinematics(leg, q[leg]) for leg in range(6)])  # body frame
+    inward = -0.02 * np.sign(toes[:, :1]) * np.array([1.0, 0.0, 0.0])  # 2 cm toward the gap's middle
+    off = np.array([hexapod.inverse_kinematics(leg, toes[leg] + inward[leg]) for leg in range(6)])
     with ClimbSim(parallel, hexapod.params) as sim:
         sim.reset(parallel.start_com, np.eye(3), q, off)
         for _ in range(int(round(1.0 / sim.control_dt))):
