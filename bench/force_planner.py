@@ -18,11 +18,17 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from planner import ForcePlanner, ForceProjector, Hexapod, Stance
-from planner.nominal import nominal_stance
-from planner.reference import force_plan_reference, projection_reference
-from planner.robot import rotation_matrix
-from planner.socp import ContactRows
+from planner import (
+    ForcePlanner,
+    ForceProjector,
+    ForceSettings,
+    Hexapod,
+    Stance,
+    nominal_stance,
+    rotation_matrix,
+)
+from planner.force import ContactRows
+from planner.force.reference import force_plan_reference, projection_reference
 
 PAPER_VARIABLES, PAPER_CONSTRAINTS, PAPER_MS = 61, 108, 10.0
 
@@ -71,31 +77,31 @@ def main() -> None:
     proposals = [(s, r.forces + rng.normal(scale=30.0, size=(6, 3))) for s, r in zip(cases, planned)]
 
     fast_plan = median_ms(planner.solve, cases, args.repeats, "fast planner")
-    naive_plan = median_ms(lambda s: force_plan_reference(hexapod, s, planner.s_mu, planner.normal_weight,
-                                                          regularization=planner.regularization),
-                           cases, 1, "cvxpy planner")
+    naive_plan = median_ms(lambda s: force_plan_reference(hexapod, s, planner.settings), cases, 1,
+                           "cvxpy planner")
     fast_proj = median_ms(lambda c: projector.project(*c), proposals, args.repeats, "fast projection")
     naive_proj = median_ms(lambda c: projection_reference(hexapod, c[0], c[1], 1.8, 1.0, 2.0),
                            proposals, 1, "cvxpy projection")
     shortcut = sum(projector.project(*c).iterations == 0 for c in proposals)
 
-    six = ContactRows(6, extra_cols=1, extra_rows=1)
-    reference = force_plan_reference(hexapod, nominal_stance(hexapod), 1.8, 0.1)
-    proj_rows = ContactRows(6)
+    six = planner.solve(nominal_stance(hexapod))
+    reference = force_plan_reference(hexapod, nominal_stance(hexapod), ForceSettings(regularization=0.0))
+    projection = ContactRows(6)  # the projection's rows without a force box: the shared ones
     print(f"\nForce planner, {len(cases)} stances ({sum(s.in_stance.sum() == 5 for s in cases)} with 5 legs)")
     print(f"{'':34}{'variables':>10}{'constraints':>13}{'median ms':>11}{'vs naive':>10}")
     print(f"{'paper (Gurobi)':34}{PAPER_VARIABLES:>10}{PAPER_CONSTRAINTS:>13}{PAPER_MS:>11.3f}"
           f"{naive_plan / PAPER_MS:>9.2f}x")
     print(f"{'naive cvxpy+Clarabel, rebuilt':34}{reference.n_variables:>10}{reference.n_constraints:>13}"
           f"{naive_plan:>11.3f}{1.0:>9.2f}x")
-    print(f"{'fast path, Clarabel API, updated':34}{six.nx:>10}{six.m:>13}{fast_plan:>11.3f}"
+    print(f"{'fast path, Clarabel API, updated':34}{six.n_variables:>10}{six.n_constraints:>13}"
+          f"{fast_plan:>11.3f}"
           f"{naive_plan / fast_plan:>9.2f}x")
     print(f"  target <= 0.5 ms per instant: {'met' if fast_plan <= 0.5 else 'NOT met'};"
           f" {PAPER_MS / fast_plan:.1f}x the paper's 10 ms")
     print(f"\nSafety projection, {len(proposals)} proposals (plan + 30 N noise; {shortcut} needed no "
           "interior-point solve)")
     print(f"{'naive cvxpy+Clarabel, rebuilt':34}{18:>10}{'':>13}{naive_proj:>11.3f}{1.0:>9.2f}x")
-    print(f"{'fast path, Clarabel API, updated':34}{proj_rows.nx:>10}{proj_rows.m:>13}{fast_proj:>11.3f}"
+    print(f"{'fast path, Clarabel API, updated':34}{projection.nx:>10}{projection.m:>13}{fast_proj:>11.3f}"
           f"{naive_proj / fast_proj:>9.2f}x")
     print(f"  target <= 0.3 ms per projection: {'met' if fast_proj <= 0.3 else 'NOT met'}")
 
@@ -104,7 +110,7 @@ def main() -> None:
         print("\nnormal_weight sweep on the nominal stance (w = normal_weight / m g)")
         print(f"{'normal_weight':>14}{'S_tau':>8}{'S_mu':>8}{'sum f_n [N]':>13}")
         for weight in (0.0, 0.05, 0.1, 0.12, 0.13, 0.14, 0.15, 0.2, 0.5, 1.0):
-            r = ForcePlanner(hexapod, normal_weight=weight).solve(stance)
+            r = ForcePlanner(hexapod, ForceSettings(normal_weight=weight)).solve(stance)
             print(f"{weight:>14.2f}{r.s_tau:>8.2f}{r.s_mu:>8.2f}{r.forces_local[:, 0].sum():>13.1f}")
 
 

@@ -32,9 +32,7 @@ import time
 import cvxpy as cp
 import numpy as np
 
-from planner import scenarios
-from planner.climb import plan_climb
-from planner.posture import PosturePlanner
+from planner import PosturePlanner, PostureSettings, plan_climb, scenarios
 
 TARGET = 0.420  # [s], the paper's Gurobi time for this problem
 WHOLE_TARGET = 0.600  # [s], the target for the whole two-step plan
@@ -100,7 +98,8 @@ def main() -> None:
         plans, cpu[solver] = [], []
         for _ in range(args.repeats if solver == "bnb" else 1):
             cpu_start = time.process_time()
-            plans.append(planner.plan(terrain, args.rounds, solver=solver, time_limit=args.baseline_limit))
+            settings = PostureSettings(solver=solver, time_limit=args.baseline_limit)
+            plans.append(PosturePlanner(settings=settings).plan(terrain, args.rounds))
             cpu[solver].append(time.process_time() - cpu_start)
         proven = all(p.status == "optimal" for p in plans)
         rows.append((label, statistics.median(p.time_to_first for p in plans),
@@ -135,13 +134,13 @@ def whole_plan(rounds: int, repeats: int, baseline: float) -> None:
     times, plan = [], None
     for _ in range(repeats):
         start = time.perf_counter()
-        plan = plan_climb(scenarios.obstacle(), rounds, solver="bnb")
+        plan = plan_climb(scenarios.obstacle(), rounds, posture=PostureSettings(solver="bnb"))
         times.append(time.perf_counter() - start)
     total = statistics.median(times)
     print()
     print(f"whole two-step plan (posture B&B + {plan.n_instants} force instants), median of {repeats}: "
-          f"{total * 1e3:.0f} ms (posture {plan.stats['posture_time'] * 1e3:.0f} ms, forces "
-          f"{plan.stats['force_time'] * 1e3:.0f} ms), status {plan.status}; ratio to the baseline's "
+          f"{total * 1e3:.0f} ms (posture {plan.statistics.posture_time * 1e3:.0f} ms, forces "
+          f"{plan.statistics.force_time * 1e3:.0f} ms), status {plan.status}; ratio to the baseline's "
           f"posture alone {total / baseline:.4f}")
     print(f"target <= {WHOLE_TARGET * 1e3:.0f} ms (paper, Gurobi: {PAPER_WHOLE * 1e3:.0f} ms): "
           f"{'met' if total <= WHOLE_TARGET else 'NOT met'}")

@@ -1,8 +1,14 @@
-"""The two-step climbing planner of Lin et al.: robot model, whole-body stiffness, safety factors,
-the contact-force planner, the safety projection, terrain, the posture planner and plan_climb."""
+"""The two-step climbing planner of Lin et al.: the robot and its contact model, terrain, the
+contact-force problems, the posture planner and ``plan_climb``. This module is the package's API;
+docs/ARCHITECTURE.md maps the paper's equations and constraints to the functions.
 
-from planner import scenarios
-from planner.climb import ClimbPlan, plan_climb, replan_forces
+Layers (each imports only those above it in this list): ``errors``, ``status``, ``legs``;
+``model`` (robot, rotations, stance, stiffness eq. 1-6, safety factors eq. 7-8) and ``terrain``;
+``force`` (section IV-B) and ``posture`` (section IV-A), both on ``conic`` (Clarabel); ``gait``;
+``climb`` (the two steps together); ``feasibility`` and ``plots``; ``__main__`` (the CLI).
+"""
+
+from planner.climb import ClimbPlan, PlanStatistics, plan_climb, replan_forces
 from planner.errors import (
     InvalidInputError,
     PlannerError,
@@ -10,30 +16,54 @@ from planner.errors import (
     UnreachableError,
     checked_array,
 )
-from planner.force import ForcePlanner, ForceResult
-from planner.posture import PosturePlan, PosturePlanner
-from planner.projection import ForceProjector, ProjectionResult, project_forces
-from planner.robot import (
-    LEFT_LEGS,
-    LEG_NAMES,
-    N_LEGS,
-    RIGHT_LEGS,
+from planner.force import (
+    DEFAULT_MIN_NORMAL_FORCE,
+    DEFAULT_S_MU,
+    ForcePlanner,
+    ForceProjector,
+    ForceResult,
+    ForceSettings,
+    ProjectionResult,
+    StanceMatrices,
+    project_forces,
+)
+from planner.gait import Instant, gait_instants
+from planner.legs import LEFT_LEGS, LEG_NAMES, N_LEGS, RIGHT_LEGS, wall_of
+from planner.model import (
     Hexapod,
     HexapodParams,
+    SafetyFactors,
+    Stance,
+    contact_frames,
+    critical_friction,
+    friction_margin,
+    joint_targets,
+    joint_torques,
     linearized_rotation,
     rotation_matrix,
+    safety_factors,
     skew,
 )
-from planner.safety import SafetyFactors, safety_factors
-from planner.stance import Stance, contact_frames
-from planner.terrain import Box, ContactRegion, Terrain
+from planner.posture import (
+    PosturePlan,
+    PosturePlanner,
+    PostureSettings,
+    PostureWeights,
+    StepBounds,
+    nearest_footholds,
+    nominal_stance,
+)
+from planner.status import Status
+from planner.terrain import Box, ContactRegion, Terrain, scenarios
 
 __all__ = [
-    "LEFT_LEGS", "LEG_NAMES", "N_LEGS", "RIGHT_LEGS", "checked_array", "linearized_rotation",
-    "rotation_matrix",
-    "skew", "Box", "ClimbPlan", "ContactRegion", "PosturePlan", "PosturePlanner", "plan_climb",
-    "replan_forces", "ForcePlanner", "ForceProjector", "ForceResult", "Hexapod",
-    "HexapodParams", "InvalidInputError", "PlannerError", "ProjectionResult", "SafetyFactors",
-    "SolverUnavailableError", "Stance", "Terrain", "UnreachableError", "contact_frames",
-    "project_forces", "safety_factors", "scenarios",
+    "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "LEFT_LEGS", "LEG_NAMES", "N_LEGS", "RIGHT_LEGS", "Box",
+    "ClimbPlan", "ContactRegion", "ForcePlanner", "ForceProjector", "ForceResult", "ForceSettings",
+    "Hexapod", "HexapodParams", "Instant", "InvalidInputError", "PlanStatistics", "PlannerError",
+    "PosturePlan", "PosturePlanner", "PostureSettings", "PostureWeights", "ProjectionResult",
+    "SafetyFactors", "SolverUnavailableError", "Stance", "StanceMatrices", "Status", "StepBounds",
+    "Terrain", "UnreachableError", "checked_array", "contact_frames", "critical_friction",
+    "friction_margin", "gait_instants", "joint_targets", "joint_torques", "linearized_rotation",
+    "nearest_footholds", "nominal_stance", "plan_climb", "project_forces", "replan_forces",
+    "rotation_matrix", "safety_factors", "scenarios", "skew", "wall_of",
 ]

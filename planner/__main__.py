@@ -1,4 +1,9 @@
-"""Command line of the planner: ``python -m planner demo`` (more subcommands build on it)."""
+"""Command line of the planner: ``python -m planner demo | plan | feasibility`` (``--help`` on each).
+
+    python -m planner demo                        # one force plan on the nominal stance, printed
+    python -m planner plan --scenario obstacle    # postures, then forces at every gait instant
+    python -m planner feasibility                 # the (alpha, mu) map of angled walls
+"""
 
 from __future__ import annotations
 
@@ -7,9 +12,16 @@ import sys
 
 import numpy as np
 
-from planner.force import DEFAULT_S_MU, ForcePlanner
-from planner.nominal import nominal_stance
-from planner.robot import LEG_NAMES, Hexapod
+from planner import (
+    DEFAULT_S_MU,
+    LEG_NAMES,
+    ForcePlanner,
+    ForceSettings,
+    Hexapod,
+    PostureSettings,
+    nominal_stance,
+    scenarios,
+)
 
 
 def demo(args: argparse.Namespace) -> int:
@@ -18,7 +30,7 @@ def demo(args: argparse.Namespace) -> int:
     if args.lift:
         mask[LEG_NAMES.index(args.lift)] = False
     stance = nominal_stance(hexapod, wall_gap=args.gap, mu=args.mu, in_stance=mask)
-    planner = ForcePlanner(hexapod, s_mu=args.s_mu, normal_weight=args.normal_weight)
+    planner = ForcePlanner(hexapod, ForceSettings(s_mu=args.s_mu, normal_weight=args.normal_weight))
     result = planner.solve(stance)
     print(f"Nominal stance between walls {args.gap} m apart, mu = {args.mu}, S_mu = {args.s_mu}, "
           f"normal_weight = {args.normal_weight}" + (f", {args.lift} lifted" if args.lift else ""))
@@ -29,10 +41,8 @@ def demo(args: argparse.Namespace) -> int:
           f"{'tau_coxa':>9} {'tau_femur':>9} {'tau_tibia':>9}   [N, N m]")
     for leg, name in enumerate(LEG_NAMES):
         f, tau = result.forces[leg], result.torques[leg]
-        tangential = np.hypot(*result.forces_local[leg, 1:])
-        mu_c = tangential / result.forces_local[leg, 0] if mask[leg] else 0.0
         print(f"{name:>4} {f[0]:8.2f} {f[1]:8.2f} {f[2]:8.2f} {result.forces_local[leg, 0]:8.2f} "
-              f"{mu_c:6.3f} {tau[0]:9.2f} {tau[1]:9.2f} {tau[2]:9.2f}")
+              f"{result.mu_c_per_leg[leg]:6.3f} {tau[0]:9.2f} {tau[1]:9.2f} {tau[2]:9.2f}")
     total = result.forces.sum(axis=0)
     print(f"sum of forces {np.round(total, 3).tolist()} N (m g = {hexapod.params.weight:.3f} N)")
     print(f"S_mu = {result.s_mu:.3f} (mu_c = {result.mu_c:.3f})   S_tau = {result.s_tau:.3f} "
@@ -42,10 +52,7 @@ def demo(args: argparse.Namespace) -> int:
 
 
 def plan(args: argparse.Namespace) -> int:
-    from planner import scenarios
-    from planner.climb import plan_climb
-    from planner.posture import PosturePlanner
-    from planner.terrain import Terrain
+    from planner import Terrain, plan_climb
 
     terrain = Terrain.load(args.terrain) if args.terrain else scenarios.by_name(args.scenario)
     if args.mu is not None:
@@ -54,11 +61,10 @@ def plan(args: argparse.Namespace) -> int:
     rounds = args.rounds
     if rounds is None:
         rounds = 6 if args.terrain else scenarios.ROUNDS[args.scenario]
-    result = plan_climb(terrain, rounds, hexapod=hexapod,
-                        posture_planner=PosturePlanner(hexapod.params, interleaved=args.interleaved),
-                        force_planner=ForcePlanner(hexapod, s_mu=args.s_mu, normal_weight=args.normal_weight,
-                                                   min_s_tau=args.min_s_tau),
-                        method=args.method, solver=args.solver, time_limit=args.time_limit, progress=True)
+    posture = PostureSettings(interleaved=args.interleaved, method=args.method, solver=args.solver,
+                              time_limit=args.time_limit)
+    force = ForceSettings(s_mu=args.s_mu, normal_weight=args.normal_weight, min_s_tau=args.min_s_tau)
+    result = plan_climb(terrain, rounds, hexapod=hexapod, posture=posture, force=force, progress=True)
     print(result.statistics_table())
     if args.save:
         result.save(args.save)
@@ -76,7 +82,7 @@ def feasibility(args: argparse.Namespace) -> int:
 
     grid = feasibility_grid(parse_range(args.alpha), parse_range(args.mu), payload=args.payload,
                             rounds=args.rounds, climb=args.climb, processes=args.processes)
-    counts = {label: int((grid.labels == k).sum()) for k, label in enumerate(LABELS)}
+    counts = {label.label: int((grid.labels == k).sum()) for k, label in enumerate(LABELS)}
     print(f"{grid.labels.size} grid points: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
     grid.save(args.save)
     grid.plot(args.plot)
@@ -85,10 +91,14 @@ def feasibility(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m planner", description=__doc__)
+    from planner.posture import METHODS, SOLVERS
+
+    parser = argparse.ArgumentParser(prog="python -m planner", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     p_demo = sub.add_parser("demo", help="solve the force planner for a nominal stance and print it")
-    p_demo.add_argument("--gap", type=float, default=1.23, help="distance between the walls [m]")
+    p_demo.add_argument("--gap", type=float, default=scenarios.WALL_GAP,
+                        help="distance between the walls [m]")
     p_demo.add_argument("--mu", type=float, default=1.0, help="friction coefficient")
     p_demo.add_argument("--s-mu", type=float, default=DEFAULT_S_MU, help="friction safety factor S_mu")
     p_demo.add_argument("--normal-weight", type=float, default=0.1,
@@ -96,16 +106,15 @@ def main(argv: list[str] | None = None) -> int:
     p_demo.add_argument("--lift", choices=LEG_NAMES, help="lift this leg (5 legs in stance)")
     p_demo.set_defaults(run=demo)
 
-    from planner.scenarios import BUILT_IN
-
     p_plan = sub.add_parser("plan", help="plan a climb (postures, then forces at every gait instant)")
-    p_plan.add_argument("--scenario", choices=sorted(BUILT_IN), default="parallel", help="built-in walls")
+    p_plan.add_argument("--scenario", choices=sorted(scenarios.BUILT_IN), default="parallel",
+                        help="built-in walls")
     p_plan.add_argument("--terrain", help="a terrain file (JSON or YAML) instead of a built-in scenario")
     p_plan.add_argument("--rounds", type=int, default=None,
                         help="number of postures M to plan (default: the scenario's "
                              "planner.scenarios.ROUNDS, 6 for a terrain file)")
-    p_plan.add_argument("--method", choices=("micp", "nlp"), default="micp", help="posture planner method")
-    p_plan.add_argument("--solver", choices=("scip", "bnb", "gurobi"), default="scip",
+    p_plan.add_argument("--method", choices=METHODS, default="micp", help="posture planner method")
+    p_plan.add_argument("--solver", choices=SOLVERS, default="scip",
                         help="MICP solver (gurobi only with a full licence)")
     p_plan.add_argument("--time-limit", type=float, default=300.0,
                         help="posture solver time limit [s] (SCIP needs ~90 s on obstacle's 12 rounds)")

@@ -2,9 +2,11 @@
 
 ``plan_climb`` runs the posture planner (section IV-A), expands its postures into the gait's
 critical instants (:mod:`planner.gait`), evaluates IK and the limb stiffness algebraically
-(constraints E, F) and solves the force SOCP at each instant (section IV-B). The
+(constraints E, F) and solves the force SOCP at each instant (section IV-B, constraints G-K). The
 :class:`ClimbPlan` it returns holds everything downstream code needs (the simulator executes it,
-the plots draw it) and the statistics of the paper's Table II; it saves to and loads from JSON.
+the plots draw it), the settings that made it (so that :func:`replan_forces` and the environment
+solve the same problem again) and the statistics of the paper's Table II; it saves to and loads
+from JSON.
 """
 
 from __future__ import annotations
@@ -12,25 +14,77 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from planner.errors import InvalidInputError, UnreachableError
-from planner.force import ForcePlanner
+from planner.force.planner import ForcePlanner, ForceSettings
 from planner.gait import DEFAULT_LEG_ORDER, gait_instants
-from planner.posture import PosturePlanner
-from planner.robot import N_LEGS, Hexapod, HexapodParams
-from planner.socp import ContactRows
-from planner.terrain import Terrain
+from planner.legs import N_LEGS
+from planner.model.robot import Hexapod, HexapodParams
+from planner.posture.planner import PosturePlanner, PostureSettings
+from planner.posture.result import PosturePlan
+from planner.status import Status
+from planner.terrain.walls import Terrain
 
-STATUSES = ("success", "kinematic_failure", "force_failure")
+FORMAT_VERSION = 2
+"""Version of the JSON a :class:`ClimbPlan` is saved as (1: before the settings were stored)."""
 
-_ARRAYS = ("com", "rpy", "toes", "instant_round", "instant_leg", "instant_com", "instant_rpy",
-           "instant_toes", "in_stance", "joint_angles", "normals", "mu", "forces", "torques",
-           "joint_targets", "s_mu", "s_tau", "mu_c_per_leg", "tau_c_per_leg", "instant_found")
+POSTURE_FIELDS = ("com", "rpy", "toes", "regions")
+"""The :class:`ClimbPlan` fields with one row per posture (M+1)."""
+INSTANT_FIELDS = ("instant_round", "instant_leg", "instant_kind", "instant_com", "instant_rpy",
+                  "instant_toes", "in_stance", "instant_regions", "joint_angles", "normals", "mu", "forces",
+                  "torques", "joint_targets", "s_mu", "s_tau", "mu_c_per_leg", "tau_c_per_leg",
+                  "instant_found")
+"""The :class:`ClimbPlan` fields with one row per gait instant (N)."""
+_ARRAY_TYPES = {"instant_round": int, "instant_leg": int, "in_stance": bool, "instant_found": bool}
+_NOT_ARRAYS = ("regions", "instant_kind", "instant_regions")
+
+
+@dataclass(frozen=True)
+class PlanStatistics:
+    """The paper's Table II for one plan: sizes of the problems as built, and their solve times.
+
+    Attributes:
+        posture_method, posture_solver: how the postures were planned.
+        posture_status: the posture planner's :class:`~planner.status.Status`.
+        posture_continuous, posture_binary, posture_constraints: the posture MICP's sizes.
+        posture_time: the posture planner's wall time, set-up included [s].
+        posture_gap: its proven relative optimality gap.
+        posture_cost: its objective value.
+        n_instants: gait instants the force planner solved.
+        force_variables, force_constraints: columns and rows of the force SOCPs, summed over the
+            instants (each counted from the problem built, the force box included).
+        force_time: the force planner's wall time over all instants, set-up included [s].
+        total_time: the whole plan's wall time [s].
+    """
+
+    posture_method: str = ""
+    posture_solver: str = ""
+    posture_status: str = ""
+    posture_continuous: int = 0
+    posture_binary: int = 0
+    posture_constraints: int = 0
+    posture_time: float = 0.0
+    posture_gap: float = float("inf")
+    posture_cost: float = float("nan")
+    n_instants: int = 0
+    force_variables: int = 0
+    force_constraints: int = 0
+    force_time: float = 0.0
+    total_time: float = 0.0
+
+    @classmethod
+    def of_posture(cls, posture: PosturePlan) -> PlanStatistics:
+        """The posture part of the table."""
+        return cls(posture.method, posture.solver, str(posture.status), posture.n_continuous,
+                   posture.n_binary, posture.n_constraints, posture.solve_time, posture.gap, posture.cost)
+
+    def replace(self, **changes) -> PlanStatistics:
+        return dataclasses.replace(self, **changes)
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,13 +92,15 @@ class ClimbPlan:
     """A planned climb: postures, gait instants and the forces at each (N instants, M rounds).
 
     Attributes:
-        status: ``"success"``, ``"kinematic_failure"`` (no posture plan, or a toe out of reach at
-            an instant) or ``"force_failure"`` (no forces with S_mu, S_tau >= 1 at an instant).
+        status: ``Status.SUCCESS``, ``Status.KINEMATIC_FAILURE`` (no posture plan, or a toe out of
+            reach at an instant) or ``Status.FORCE_FAILURE`` (no forces with S_mu, S_tau at an
+            instant).
         reason: why not a success ("" when it is).
         terrain: the walls it was planned on.
         params: the robot it was planned for.
-        interleaved: the gait order (see :mod:`planner.gait`).
-        s_mu_target: the friction safety factor the force planner imposed.
+        posture_settings: the posture planner's settings (the gait order ``interleaved`` among them).
+        force_settings: the force planner's settings (S_mu among them).
+        payload: extra mass at the centre of mass it was planned for [kg].
         com, rpy, toes: the postures, start included, (M+1, 3) [m], (M+1, 3) [rad], (M+1, 6, 3) [m].
         regions: region names per posture and toe, M+1 tuples of 6.
         instant_round, instant_leg: round (N,) and lifted/stepped leg (N,) of each instant.
@@ -60,15 +116,16 @@ class ClimbPlan:
         s_mu, s_tau: safety factors per instant, (N,) (0 where no forces were found).
         mu_c_per_leg, tau_c_per_leg: per-leg mu_c (N, 6) and largest |tau| (N, 6) [N m].
         instant_found: whether the force planner found forces at each instant, (N,) bool.
-        stats: the Table II figures (sizes and solve times [s]) and the settings used.
+        statistics: the Table II figures (sizes and solve times).
     """
 
-    status: str
+    status: Status
     reason: str
     terrain: Terrain
     params: HexapodParams
-    interleaved: bool
-    s_mu_target: float
+    posture_settings: PostureSettings
+    force_settings: ForceSettings
+    payload: float
     com: np.ndarray
     rpy: np.ndarray
     toes: np.ndarray
@@ -92,12 +149,12 @@ class ClimbPlan:
     mu_c_per_leg: np.ndarray
     tau_c_per_leg: np.ndarray
     instant_found: np.ndarray
-    stats: dict = field(default_factory=dict)
+    statistics: PlanStatistics = PlanStatistics()
 
     @property
     def found(self) -> bool:
         """Whether the whole climb was planned (postures and forces at every instant)."""
-        return self.status == "success"
+        return self.status == Status.SUCCESS
 
     @property
     def rounds(self) -> int:
@@ -107,14 +164,29 @@ class ClimbPlan:
     def n_instants(self) -> int:
         return len(self.instant_kind)
 
+    def first_rounds(self, rounds: int) -> ClimbPlan:
+        """The plan cut after its first ``rounds`` rounds (postures 0..rounds and their instants)."""
+        if not 1 <= rounds <= self.rounds:
+            raise InvalidInputError(f"rounds must be in [1, {self.rounds}] for this plan, got {rounds}")
+        keep = np.flatnonzero(np.asarray(self.instant_round) <= rounds)
+        changes = {name: getattr(self, name)[:rounds + 1] for name in POSTURE_FIELDS}
+        for name in INSTANT_FIELDS:
+            value = getattr(self, name)
+            changes[name] = value[keep] if isinstance(value, np.ndarray) else tuple(value[i] for i in keep)
+        return dataclasses.replace(self, **changes)
+
     # --- files -----------------------------------------------------------------------
 
     def to_dict(self) -> dict:
-        data = {}
+        data = {"format": FORMAT_VERSION}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if f.name == "terrain":
+            if f.name == "status":
+                value = str(value)
+            elif f.name in ("terrain", "posture_settings", "force_settings"):
                 value = value.to_dict()
+            elif f.name == "statistics":
+                value = dataclasses.asdict(value)
             elif f.name == "params":
                 value = {k: (list(v) if isinstance(v, tuple) else v)
                          for k, v in dataclasses.asdict(value).items()}
@@ -127,13 +199,26 @@ class ClimbPlan:
 
     @classmethod
     def from_dict(cls, data: dict) -> ClimbPlan:
+        """A plan from :meth:`to_dict`'s dict (or from the first format's, which kept the settings
+        in a ``stats`` dict)."""
+        data = dict(data)
+        version = data.pop("format", 1)
+        if version == 1:
+            data = _upgrade_first_format(data)
+        elif version != FORMAT_VERSION:
+            raise InvalidInputError(f"plan format {version} is newer than this planner's ({FORMAT_VERSION}): "
+                                    "update the package")
         values = dict(data)
+        values["status"] = Status(data["status"])
         values["terrain"] = Terrain.from_dict(data["terrain"])
         values["params"] = HexapodParams(**{k: (tuple(v) if isinstance(v, list) else v)
                                             for k, v in data["params"].items()})
-        for name in _ARRAYS:
-            values[name] = np.asarray(data[name], dtype=bool if name in ("in_stance", "instant_found")
-                                      else int if name in ("instant_round", "instant_leg") else float)
+        values["posture_settings"] = PostureSettings.from_dict(data["posture_settings"])
+        values["force_settings"] = ForceSettings.from_dict(data["force_settings"])
+        values["statistics"] = PlanStatistics(**data["statistics"])
+        for name in POSTURE_FIELDS + INSTANT_FIELDS:
+            if name not in _NOT_ARRAYS:
+                values[name] = np.asarray(data[name], dtype=_ARRAY_TYPES.get(name, float))
         for name in ("regions", "instant_regions"):
             values[name] = tuple(tuple(v) for v in data[name])
         values["instant_kind"] = tuple(data["instant_kind"])
@@ -162,16 +247,15 @@ class ClimbPlan:
 
     def statistics_table(self) -> str:
         """The paper's Table II for this plan, as text."""
-        s = self.stats
-        posture_sizes = f"{s.get('posture_continuous', 0)} cont + {s.get('posture_binary', 0)} bin"
-        force_sizes = f"{s.get('force_variables', 0)} ({self.n_instants} instants)"
+        s = self.statistics
+        posture_sizes = f"{s.posture_continuous} cont + {s.posture_binary} bin"
+        force_sizes = f"{s.force_variables} ({s.n_instants} instants)"
         rows = [("", "solver", "variables", "constraints", "T-solve"),
-                (f"Posture planner ({s.get('posture_method', 'micp').upper()}, {self.rounds} rounds)",
-                 s.get("posture_solver", ""), posture_sizes, s.get("posture_constraints", 0),
-                 f"{1e3 * s.get('posture_time', 0.0):.1f} ms"),
-                ("Force planner", "clarabel", force_sizes, s.get("force_constraints", 0),
-                 f"{1e3 * s.get('force_time', 0.0):.1f} ms"),
-                ("Total", "", "", "", f"{1e3 * s.get('total_time', 0.0):.1f} ms")]
+                (f"Posture planner ({(s.posture_method or 'micp').upper()}, {self.rounds} rounds)",
+                 s.posture_solver, posture_sizes, s.posture_constraints, f"{1e3 * s.posture_time:.1f} ms"),
+                ("Force planner", "clarabel", force_sizes, s.force_constraints,
+                 f"{1e3 * s.force_time:.1f} ms"),
+                ("Total", "", "", "", f"{1e3 * s.total_time:.1f} ms")]
         lines = [f"{a:<34}{b:>9}{c:>24}{d:>13}{e:>12}" for a, b, c, d, e in rows]
         if self.n_instants and np.any(self.instant_found):
             found = self.instant_found
@@ -181,20 +265,34 @@ class ClimbPlan:
         return "\n".join(lines)
 
 
+def _upgrade_first_format(data: dict) -> dict:
+    """The first JSON format (settings partly in ``stats``, ``interleaved`` and ``s_mu_target`` as
+    fields) in today's keys; what it did not store takes today's defaults."""
+    data = dict(data)
+    stats = dict(data.pop("stats", {}))
+    posture = PostureSettings(interleaved=bool(data.pop("interleaved", False)),
+                              method=stats.get("posture_method", "micp"),
+                              solver=stats.get("posture_solver", "scip") or "scip")
+    force = ForceSettings(s_mu=data.pop("s_mu_target"), normal_weight=stats.get("normal_weight", 0.1),
+                          min_s_tau=stats.get("min_s_tau", 1.0))
+    data["posture_settings"], data["force_settings"] = posture.to_dict(), force.to_dict()
+    data["payload"] = float(stats.get("payload", 0.0))
+    names = {f.name for f in dataclasses.fields(PlanStatistics)}
+    data["statistics"] = {k: v for k, v in stats.items() if k in names}
+    return data
+
+
 def _empty(n: int) -> dict:
-    return dict(instant_round=np.zeros(n, int), instant_leg=np.zeros(n, int), instant_com=np.zeros((n, 3)),
-                instant_rpy=np.zeros((n, 3)), instant_toes=np.zeros((n, N_LEGS, 3)),
-                in_stance=np.zeros((n, N_LEGS), bool), joint_angles=np.zeros((n, N_LEGS, 3)),
-                normals=np.zeros((n, N_LEGS, 3)), mu=np.zeros((n, N_LEGS)),
-                forces=np.zeros((n, N_LEGS, 3)), torques=np.zeros((n, N_LEGS, 3)),
-                joint_targets=np.zeros((n, N_LEGS, 3)), s_mu=np.zeros(n), s_tau=np.zeros(n),
-                mu_c_per_leg=np.zeros((n, N_LEGS)), tau_c_per_leg=np.zeros((n, N_LEGS)),
-                instant_found=np.zeros(n, bool))
+    shapes = {"instant_round": (n,), "instant_leg": (n,), "instant_com": (n, 3), "instant_rpy": (n, 3),
+              "instant_toes": (n, N_LEGS, 3), "in_stance": (n, N_LEGS), "joint_angles": (n, N_LEGS, 3),
+              "normals": (n, N_LEGS, 3), "mu": (n, N_LEGS), "forces": (n, N_LEGS, 3),
+              "torques": (n, N_LEGS, 3), "joint_targets": (n, N_LEGS, 3), "s_mu": (n,), "s_tau": (n,),
+              "mu_c_per_leg": (n, N_LEGS), "tau_c_per_leg": (n, N_LEGS), "instant_found": (n,)}
+    return {name: np.zeros(shape, _ARRAY_TYPES.get(name, float)) for name, shape in shapes.items()}
 
 
 def plan_climb(terrain: Terrain, rounds: int, *, hexapod: Hexapod | None = None,
-               posture_planner: PosturePlanner | None = None, force_planner: ForcePlanner | None = None,
-               method: str = "micp", solver: str = "scip", rel_gap: float = 1e-4, time_limit: float = 60.0,
+               posture: PostureSettings | None = None, force: ForceSettings | None = None,
                leg_order=DEFAULT_LEG_ORDER, payload: float = 0.0, progress: bool = False) -> ClimbPlan:
     """Plan a climb of ``rounds`` rounds on ``terrain`` with the paper's two-step planner.
 
@@ -202,9 +300,8 @@ def plan_climb(terrain: Terrain, rounds: int, *, hexapod: Hexapod | None = None,
         terrain: the walls, start and goal.
         rounds: M, the number of postures to plan after the start.
         hexapod: the robot (default parameters when None).
-        posture_planner: the posture planner (built for the robot when None).
-        force_planner: the force planner (built for the robot when None).
-        method, solver, rel_gap, time_limit: passed to :meth:`PosturePlanner.plan`.
+        posture: the posture planner's settings (its defaults when None).
+        force: the force planner's settings (its defaults when None).
         leg_order: the order the legs step in within a round.
         payload: extra mass at the centre of mass [kg].
         progress: show a progress bar over the instants.
@@ -216,72 +313,64 @@ def plan_climb(terrain: Terrain, rounds: int, *, hexapod: Hexapod | None = None,
         raise InvalidInputError(f"terrain must be a planner.Terrain, got {type(terrain).__name__}")
     start = time.perf_counter()
     hexapod = hexapod if hexapod is not None else Hexapod()
-    posture_planner = posture_planner if posture_planner is not None else PosturePlanner(hexapod.params)
-    force_planner = force_planner if force_planner is not None else ForcePlanner(hexapod)
-    posture = posture_planner.plan(terrain, rounds, method=method, solver=solver, rel_gap=rel_gap,
-                                   time_limit=time_limit)
-    stats = {"posture_method": method, "posture_solver": posture.solver,
-             "posture_continuous": posture.n_continuous, "posture_binary": posture.n_binary,
-             "posture_variables": posture.n_continuous + posture.n_binary,
-             "posture_constraints": posture.n_constraints, "posture_time": posture.solve_time,
-             "posture_gap": posture.gap, "posture_status": posture.status, "posture_cost": posture.cost}
-    if not posture.found:
-        stats.update(total_time=time.perf_counter() - start)
-        return _plan_forces(terrain, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, N_LEGS, 3)), (),
-                            hexapod, force_planner, posture_planner.interleaved, leg_order, payload,
-                            progress, stats, failure=f"posture planner: {posture.reason}")
-    plan = _plan_forces(terrain, posture.com, posture.rpy, posture.toes, posture.regions, hexapod,
-                        force_planner, posture_planner.interleaved, leg_order, payload, progress, stats)
-    plan.stats["total_time"] = time.perf_counter() - start
-    return plan
+    posture_planner = PosturePlanner(hexapod.params, posture)
+    force_planner = ForcePlanner(hexapod, force)
+    postures = posture_planner.plan(terrain, rounds)
+    statistics = PlanStatistics.of_posture(postures)
+    if not postures.found:
+        plan = _plan_forces(terrain, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, N_LEGS, 3)), (),
+                            hexapod, force_planner, posture_planner.settings, leg_order, payload, progress,
+                            statistics, failure=f"posture planner: {postures.reason}")
+    else:
+        plan = _plan_forces(terrain, postures.com, postures.rpy, postures.toes, postures.regions, hexapod,
+                            force_planner, posture_planner.settings, leg_order, payload, progress, statistics)
+    total = time.perf_counter() - start
+    return dataclasses.replace(plan, statistics=plan.statistics.replace(total_time=total))
 
 
-def replan_forces(plan: ClimbPlan, terrain: Terrain | None = None, force_planner: ForcePlanner | None = None,
+def replan_forces(plan: ClimbPlan, terrain: Terrain | None = None, force: ForceSettings | None = None,
                   payload: float | None = None, progress: bool = False) -> ClimbPlan:
     """The force stage again on ``plan``'s postures, e.g. with another friction coefficient.
 
     The postures (and so the gait's instants and IK) stay; ``terrain`` (same regions, other mu),
-    ``force_planner`` and ``payload`` default to the plan's own.
+    the force settings ``force`` and ``payload`` default to the plan's own, so that with none given
+    the same problem is solved again.
     """
     terrain = terrain if terrain is not None else plan.terrain
     hexapod = Hexapod(plan.params)
-    if force_planner is None:
-        force_planner = ForcePlanner(hexapod, s_mu=plan.s_mu_target,
-                                     normal_weight=plan.stats["normal_weight"],
-                                     min_s_tau=plan.stats["min_s_tau"])
-    payload = plan.stats.get("payload", 0.0) if payload is None else payload
-    keep = ("posture_method", "posture_solver", "posture_continuous", "posture_binary", "posture_variables",
-            "posture_constraints", "posture_time", "posture_gap", "posture_status", "posture_cost")
-    stats = {k: plan.stats[k] for k in keep if k in plan.stats}
+    force_planner = ForcePlanner(hexapod, force if force is not None else plan.force_settings)
+    payload = plan.payload if payload is None else payload
+    posture_statistics = {k: getattr(plan.statistics, k) for k in
+                          ("posture_method", "posture_solver", "posture_status", "posture_continuous",
+                           "posture_binary", "posture_constraints", "posture_time", "posture_gap",
+                           "posture_cost")}
+    statistics = PlanStatistics(**posture_statistics)
     start = time.perf_counter()
     if plan.rounds == 0:
         return _plan_forces(terrain, plan.com, plan.rpy, plan.toes, (), hexapod, force_planner,
-                            plan.interleaved, DEFAULT_LEG_ORDER, payload, progress, stats,
+                            plan.posture_settings, DEFAULT_LEG_ORDER, payload, progress, statistics,
                             failure=plan.reason)
     first_round_lifts = (plan.instant_round == 1) & (np.array(plan.instant_kind) == "lift")
     order = tuple(int(leg) for leg in plan.instant_leg[first_round_lifts])
     result = _plan_forces(terrain, plan.com, plan.rpy, plan.toes, plan.regions, hexapod, force_planner,
-                          plan.interleaved, order, payload, progress, stats)
-    result.stats["total_time"] = stats.get("posture_time", 0.0) + time.perf_counter() - start
-    return result
+                          plan.posture_settings, order, payload, progress, statistics)
+    total = statistics.posture_time + time.perf_counter() - start
+    return dataclasses.replace(result, statistics=result.statistics.replace(total_time=total))
 
 
 def _plan_forces(terrain: Terrain, com: np.ndarray, rpy: np.ndarray, toes: np.ndarray, regions,
-                 hexapod: Hexapod, force_planner: ForcePlanner, interleaved: bool, leg_order, payload: float,
-                 progress: bool, stats: dict, failure: str = "") -> ClimbPlan:
+                 hexapod: Hexapod, force_planner: ForcePlanner, posture: PostureSettings, leg_order,
+                 payload: float, progress: bool, statistics: PlanStatistics, failure: str = "") -> ClimbPlan:
     """The force planner at every gait instant of the given postures (constraints E-K)."""
-    stats = dict(stats, normal_weight=force_planner.normal_weight, min_s_tau=force_planner.min_s_tau,
-                 payload=payload)
-    common = dict(terrain=terrain, params=hexapod.params, interleaved=interleaved,
-                  s_mu_target=force_planner.s_mu, com=com, rpy=rpy, toes=toes,
+    common = dict(terrain=terrain, params=hexapod.params, posture_settings=posture,
+                  force_settings=force_planner.settings, payload=float(payload), com=com, rpy=rpy, toes=toes,
                   regions=tuple(tuple(r) for r in regions))
     if failure:
-        stats.update(force_variables=0, force_constraints=0, force_time=0.0, n_instants=0)
-        return ClimbPlan("kinematic_failure", failure, **common, instant_kind=(), instant_regions=(),
-                         **_empty(0), stats=stats)
-    instants = gait_instants(com, rpy, toes, regions, interleaved, leg_order)
+        return ClimbPlan(Status.KINEMATIC_FAILURE, failure, **common, instant_kind=(), instant_regions=(),
+                         **_empty(0), statistics=statistics)
+    instants = gait_instants(com, rpy, toes, regions, posture.interleaved, leg_order)
     arrays = _empty(len(instants))
-    failures: list[tuple[str, str]] = []
+    failures: list[tuple[Status, str]] = []
     force_time, force_variables, force_constraints = 0.0, 0, 0
     for k, instant in enumerate(tqdm(instants, desc="force planner", disable=not progress)):
         arrays["instant_round"][k], arrays["instant_leg"][k] = instant.round, instant.leg
@@ -290,32 +379,28 @@ def _plan_forces(terrain: Terrain, com: np.ndarray, rpy: np.ndarray, toes: np.nd
         try:
             stance = instant.stance(hexapod, terrain, payload)
         except UnreachableError as err:
-            failures.append(("kinematic_failure", f"{instant.label}: {err}"))
+            failures.append((Status.KINEMATIC_FAILURE, f"{instant.label}: {err}"))
             continue
         arrays["joint_angles"][k], arrays["normals"][k], arrays["mu"][k] = (
             stance.joint_angles, stance.normals, stance.mu)
         result = force_planner.solve(stance)
-        rows = ContactRows(len(stance.legs), extra_cols=1, extra_rows=1)
         force_time += result.solve_time
-        force_variables += rows.nx
-        force_constraints += rows.m
+        force_variables += result.n_variables
+        force_constraints += result.n_constraints
         arrays["joint_targets"][k] = result.joint_targets
         if not result.found:
-            failures.append(("force_failure", f"{instant.label}: {result.reason}"))
+            failures.append((Status.FORCE_FAILURE, f"{instant.label}: {result.reason}"))
             continue
         arrays["instant_found"][k] = True
         arrays["forces"][k], arrays["torques"][k] = result.forces, result.torques
         arrays["s_mu"][k], arrays["s_tau"][k] = result.s_mu, result.s_tau
-        legs = stance.legs
-        local = result.forces_local[legs]
-        arrays["mu_c_per_leg"][k, legs] = np.hypot(local[:, 1], local[:, 2]) / local[:, 0]
-        arrays["tau_c_per_leg"][k] = np.abs(result.torques).max(axis=1)
-    stats.update(force_variables=force_variables, force_constraints=force_constraints,
-                 force_time=force_time, n_instants=len(instants))
-    status, reason = "success", ""
+        arrays["mu_c_per_leg"][k], arrays["tau_c_per_leg"][k] = result.mu_c_per_leg, result.tau_c_per_leg
+    statistics = statistics.replace(force_variables=force_variables, force_constraints=force_constraints,
+                                    force_time=force_time, n_instants=len(instants))
+    status, reason = Status.SUCCESS, ""
     if failures:
         kinds = {kind for kind, _ in failures}
-        status = "kinematic_failure" if "kinematic_failure" in kinds else "force_failure"
+        status = Status.KINEMATIC_FAILURE if Status.KINEMATIC_FAILURE in kinds else Status.FORCE_FAILURE
         reason = f"{len(failures)} of {len(instants)} instants failed; first: {failures[0][1]}"
     return ClimbPlan(status, reason, **common, instant_kind=tuple(i.kind for i in instants),
-                     instant_regions=tuple(i.regions for i in instants), **arrays, stats=stats)
+                     instant_regions=tuple(i.regions for i in instants), **arrays, statistics=statistics)

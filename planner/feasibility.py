@@ -4,8 +4,10 @@ Each grid point runs the two-step planner on :func:`planner.scenarios.angled` wa
 between the middle legs fixed) and is labelled
 
 * ``success``: postures and forces with S_mu, S_tau >= 1 at every instant,
-* ``force failure``: postures exist, but some instant has no such forces,
-* ``kinematic failure``: no posture plan (the toes cannot reach the walls) or a toe out of reach.
+* ``force_failure``: postures exist, but some instant has no such forces,
+* ``kinematic_failure``: no posture plan (the toes cannot reach the walls) or a toe out of reach,
+
+the three :class:`~planner.status.Status` values of a :class:`~planner.climb.ClimbPlan`.
 
 The postures do not depend on mu (the posture planner never reads it), so each alpha is planned
 once and only the force stage is re-run for every mu (:func:`planner.climb.replan_forces`); for
@@ -24,15 +26,17 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from planner import scenarios
 from planner.climb import plan_climb, replan_forces
 from planner.errors import InvalidInputError
-from planner.force import DEFAULT_S_MU, ForcePlanner
-from planner.robot import Hexapod
+from planner.force.planner import DEFAULT_S_MU, ForceSettings
+from planner.model.robot import Hexapod
+from planner.posture.planner import PostureSettings
+from planner.status import Status
+from planner.terrain import scenarios
 
-LABELS = ("success", "force failure", "kinematic failure")
+LABELS = (Status.SUCCESS, Status.FORCE_FAILURE, Status.KINEMATIC_FAILURE)
+"""What each grid label (an index into this) stands for."""
 SUCCESS, FORCE_FAILURE, KINEMATIC_FAILURE = range(3)
-_CODES = {"success": SUCCESS, "force_failure": FORCE_FAILURE, "kinematic_failure": KINEMATIC_FAILURE}
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,7 +61,8 @@ class FeasibilityGrid:
     rounds: int
     climb: float
 
-    def label(self, alpha: float, mu: float) -> str:
+    def label(self, alpha: float, mu: float) -> Status:
+        """The label of the grid point nearest (alpha [deg], mu)."""
         i = int(np.argmin(np.abs(self.alphas - alpha)))
         j = int(np.argmin(np.abs(self.mus - mu)))
         return LABELS[self.labels[i, j]]
@@ -66,7 +71,7 @@ class FeasibilityGrid:
         """Write the grid as JSON."""
         Path(path).write_text(json.dumps({
             "alphas": self.alphas.tolist(), "mus": self.mus.tolist(), "labels": self.labels.tolist(),
-            "label_names": LABELS, "reasons": self.reasons, "payload": self.payload,
+            "label_names": [str(label) for label in LABELS], "reasons": self.reasons, "payload": self.payload,
             "rounds": self.rounds, "climb": self.climb}))
 
     @classmethod
@@ -91,7 +96,7 @@ class FeasibilityGrid:
         ax.set_xlabel("horizontal angle between the walls alpha [deg]")
         ax.set_ylabel("friction coefficient mu")
         ax.set_title(f"Feasible region, {self.rounds} rounds, payload {self.payload:g} kg")
-        handles = [Patch(color=c, label=label) for c, label in zip(colors, LABELS)]
+        handles = [Patch(color=c, label=label.label) for c, label in zip(colors, LABELS)]
         ax.legend(handles=handles, loc="upper right")
         fig.tight_layout()
         if path is not None:
@@ -102,18 +107,16 @@ class FeasibilityGrid:
 
 def _alpha_row(task: tuple) -> tuple[int, list[int], list[str]]:
     index, alpha, mus, payload, rounds, climb, s_mu, time_limit = task
-    hexapod = Hexapod()
-    force_planner = ForcePlanner(hexapod, s_mu=s_mu)
     terrain = scenarios.angled(float(alpha), climb=climb, mu=float(max(mus)))
-    plan = plan_climb(terrain, rounds, hexapod=hexapod, force_planner=force_planner, payload=payload,
-                      time_limit=time_limit)
+    plan = plan_climb(terrain, rounds, hexapod=Hexapod(), posture=PostureSettings(time_limit=time_limit),
+                      force=ForceSettings(s_mu=s_mu), payload=payload)
     labels, reasons = [], []
     for mu in mus:
         if plan.status == "kinematic_failure":
             result = plan
         else:
-            result = replan_forces(plan, terrain.with_mu(float(mu)), force_planner, payload)
-        labels.append(_CODES[result.status])
+            result = replan_forces(plan, terrain.with_mu(float(mu)))
+        labels.append(LABELS.index(result.status))
         reasons.append(result.reason)
     return index, labels, reasons
 

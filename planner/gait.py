@@ -3,7 +3,7 @@
 Between posture ``j-1`` and posture ``j`` the robot moves one leg at a time and pushes its body up;
 the force planner looks at 12 critical instants per round (paper IV-B): 6 with one leg lifted (5 in
 stance) and 6 after a body push (6 in stance). Two orders, matching what the posture planner
-guarantees kinematically (:mod:`planner.posture`):
+guarantees kinematically (:mod:`planner.posture.formulation`):
 
 * ``interleaved=False`` (the posture planner's default): every leg steps while the body stays at
   pose ``j-1``, then the body is pushed to pose ``j`` in six equal pushes. Each toe of round ``j``
@@ -22,9 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.errors import InvalidInputError
-from planner.robot import LEG_NAMES, N_LEGS, Hexapod, rotation_matrix
-from planner.stance import Stance
-from planner.terrain import Terrain
+from planner.legs import LEG_NAMES, N_LEGS
+from planner.model.robot import Hexapod
+from planner.model.rotation import rotation_matrix
+from planner.model.stance import Stance
+from planner.terrain.walls import Terrain
 
 DEFAULT_LEG_ORDER = (0, 1, 2, 3, 4, 5)
 """Order in which the legs step within a round: LF, LM, LB, RF, RM, RB."""

@@ -15,8 +15,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from planner.climb import ClimbPlan  # noqa: E402
-from planner.robot import LEFT_LEGS, LEG_NAMES, rotation_matrix  # noqa: E402
-from planner.stance import contact_frames  # noqa: E402
+from planner.legs import LEFT_LEGS, LEG_NAMES  # noqa: E402
+from planner.model.rotation import rotation_matrix  # noqa: E402
+from planner.model.stance import contact_frames  # noqa: E402
 
 LEG_COLORS = ("tab:red", "tab:orange", "tab:brown", "tab:blue", "tab:cyan", "tab:purple")
 
@@ -103,7 +104,7 @@ def plot_safety_curves(plan: ClimbPlan, axes=None, simulated: dict | None = None
     tau_ax.axhline(plan.params.tau_max, color="red", ls="--", label="tau_max (failure)")
     mu = float(np.max(plan.mu)) if plan.mu.size else 1.0
     mu_ax.axhline(mu, color="red", ls="--", label="mu (failure)")
-    mu_ax.axhline(mu / plan.s_mu_target, color="green", ls=":", label="mu / S_mu")
+    mu_ax.axhline(mu / plan.force_settings.s_mu, color="green", ls=":", label="mu / S_mu")
     for k, kind in enumerate(plan.instant_kind):
         if kind == "lift":
             for ax in axes:

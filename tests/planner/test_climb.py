@@ -1,15 +1,26 @@
 import numpy as np
 import pytest
 
-from planner import InvalidInputError, scenarios
-from planner.climb import ClimbPlan, plan_climb, replan_forces
-from planner.gait import gait_instants
-from planner.robot import Hexapod, rotation_matrix
+from planner import (
+    ClimbPlan,
+    ForceSettings,
+    Hexapod,
+    InvalidInputError,
+    PostureSettings,
+    Status,
+    gait_instants,
+    plan_climb,
+    replan_forces,
+    rotation_matrix,
+    scenarios,
+)
+
+QUICK = PostureSettings(time_limit=30)
 
 
 @pytest.fixture(scope="module")
 def short_plan() -> ClimbPlan:
-    return plan_climb(scenarios.parallel(climb=0.1), 1, time_limit=30)
+    return plan_climb(scenarios.parallel(climb=0.1), 1, posture=QUICK)
 
 
 def test_gait_has_twelve_instants_per_round_six_lifted(short_plan):
@@ -44,7 +55,7 @@ def test_every_instant_has_ik_consistent_joint_angles_and_balanced_forces(short_
             np.testing.assert_allclose(toe + short_plan.instant_com[k], short_plan.instant_toes[k, leg],
                                        atol=1e-9)
         np.testing.assert_allclose(short_plan.forces[k].sum(axis=0), [0, 0, weight], atol=1e-5 * weight)
-        assert short_plan.s_mu[k] >= short_plan.s_mu_target * (1 - 1e-6)
+        assert short_plan.s_mu[k] >= short_plan.force_settings.s_mu * (1 - 1e-6)
         assert short_plan.s_tau[k] >= 1 - 1e-6
 
 
@@ -60,20 +71,23 @@ def test_saved_plan_loads_back_equal(short_plan, tmp_path):
 def test_statistics_table_reports_both_parts(short_plan):
     table = short_plan.statistics_table()
     assert "Posture planner" in table and "Force planner" in table and "Total" in table
-    assert short_plan.stats["force_variables"] == 12 * 19 - 6 * 3  # 6 instants with 6 legs, 6 with 5
-    assert short_plan.stats["posture_time"] > 0
+    statistics = short_plan.statistics
+    assert statistics.force_variables == 12 * 19 - 6 * 3  # 6 instants with 6 legs, 6 with 5
+    # rows of the problems built: 6 + 10 n + 1 per instant with n legs in stance
+    assert statistics.force_constraints == 6 * (6 + 10 * 6 + 1) + 6 * (6 + 10 * 5 + 1)
+    assert statistics.posture_time > 0 and statistics.n_instants == 12
 
 
 def test_low_friction_is_a_force_failure_with_the_instant_named():
-    plan = plan_climb(scenarios.parallel(climb=0.1, mu=0.15), 1, time_limit=30)
-    assert plan.status == "force_failure"
+    plan = plan_climb(scenarios.parallel(climb=0.1, mu=0.15), 1, posture=QUICK)
+    assert plan.status == Status.FORCE_FAILURE
     assert "round 1" in plan.reason
     assert not plan.found
 
 
 def test_unreachable_goal_is_a_kinematic_failure():
-    plan = plan_climb(scenarios.parallel(climb=2.0), 1, time_limit=30)
-    assert plan.status == "kinematic_failure" and "rounds" in plan.reason
+    plan = plan_climb(scenarios.parallel(climb=2.0), 1, posture=QUICK)
+    assert plan.status == Status.KINEMATIC_FAILURE and "rounds" in plan.reason
 
 
 def test_bad_terrain_raises():
@@ -90,4 +104,43 @@ def test_replanning_forces_on_the_same_postures_gives_the_same_plan(short_plan):
 def test_higher_friction_keeps_a_feasible_plan_feasible(short_plan):
     for mu in (1.2, 2.0):
         assert replan_forces(short_plan, short_plan.terrain.with_mu(mu)).found
-    assert replan_forces(short_plan, short_plan.terrain.with_mu(0.15)).status == "force_failure"
+    assert replan_forces(short_plan, short_plan.terrain.with_mu(0.15)).status == Status.FORCE_FAILURE
+
+
+def test_the_settings_travel_with_the_plan_and_replanning_solves_the_same_problem(tmp_path):
+    force = ForceSettings(s_mu=2.0, normal_weight=0.05, regularization=1e-2, max_normal_force=150.0)
+    posture = PostureSettings(time_limit=30, solver="bnb")
+    plan = plan_climb(scenarios.parallel(climb=0.1), 1, posture=posture, force=force, payload=1.5)
+    path = tmp_path / "plan.json"
+    plan.save(path)
+    loaded = ClimbPlan.load(path)
+    assert loaded.force_settings == force and loaded.payload == 1.5
+    assert loaded.posture_settings.to_dict() == posture.to_dict()
+    again = replan_forces(loaded)
+    np.testing.assert_allclose(again.forces, plan.forces, atol=1e-9)
+    assert np.all(again.forces @ [1.0, 0.0, 0.0] <= 150.0 + 1e-6)   # the force box is kept
+    assert (again.s_mu[again.instant_found] >= 2.0 * (1 - 1e-6)).all()
+
+
+def test_a_plan_saved_in_the_first_format_loads_with_its_settings(short_plan):
+    data = short_plan.to_dict()
+    data.pop("format")
+    data.pop("posture_settings")
+    force = data.pop("force_settings")
+    data["interleaved"], data["s_mu_target"] = False, force["s_mu"]
+    data["stats"] = dict(data.pop("statistics"), normal_weight=force["normal_weight"],
+                         min_s_tau=force["min_s_tau"], payload=data.pop("payload"))
+    old = ClimbPlan.from_dict(data)
+    assert old.force_settings == short_plan.force_settings and old.payload == short_plan.payload
+    assert old.statistics == short_plan.statistics and old.status == short_plan.status
+    np.testing.assert_array_equal(old.forces, short_plan.forces)
+
+
+def test_the_first_rounds_of_a_plan_are_a_plan():
+    plan = plan_climb(scenarios.parallel(climb=0.2), 2, posture=QUICK)
+    first = plan.first_rounds(1)
+    assert first.rounds == 1 and first.n_instants == 12
+    np.testing.assert_array_equal(first.forces, plan.forces[:12])
+    assert first.regions == plan.regions[:2]
+    with pytest.raises(InvalidInputError, match="rounds"):
+        plan.first_rounds(3)

@@ -1,8 +1,7 @@
 import numpy as np
 import pytest
 
-from planner import InvalidInputError, scenarios
-from planner.climb import plan_climb
+from planner import InvalidInputError, Status, plan_climb, scenarios
 from planner.feasibility import (
     FORCE_FAILURE,
     KINEMATIC_FAILURE,
@@ -35,9 +34,9 @@ def test_alpha_zero_matches_parallel_walls(grid):
 
 
 def test_low_friction_is_a_force_failure_and_wide_angles_a_kinematic_failure(grid):
-    assert grid.label(0.0, 0.2) == "force failure"
-    assert grid.label(0.0, 1.2) == "success"
-    assert grid.label(40.0, 1.2) == "kinematic failure"
+    assert grid.label(0.0, 0.2) == Status.FORCE_FAILURE
+    assert grid.label(0.0, 1.2) == Status.SUCCESS
+    assert grid.label(40.0, 1.2) == Status.KINEMATIC_FAILURE
     assert "workspace" in grid.reasons[2][-1] or "reach" in grid.reasons[2][-1]
 
 

@@ -25,12 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.conic import ClarabelProblem, Solution
 from planner.errors import InvalidInputError
-from planner.force import DEFAULT_S_MU
-from planner.robot import Hexapod, HexapodParams
-from planner.safety import check_forces, factors_of
-from planner.socp import ClarabelProblem, ContactRows, ForceBox, Solution, StanceMatrices
-from planner.stance import Stance
+from planner.force.planner import DEFAULT_S_MU
+from planner.force.rows import ContactRows, ForceBox, StanceMatrices
+from planner.model.robot import Hexapod, HexapodParams
+from planner.model.safety import check_forces, factors_of
+from planner.model.stance import Stance
+from planner.status import Status
 
 DEFAULT_MIN_NORMAL_FORCE = 2.0
 """Least normal force at a stance toe in the projection [N]: a toe barely touching holds nothing."""
@@ -44,7 +46,9 @@ class ProjectionResult:
 
     Attributes:
         feasible: whether safe forces exist (then ``forces`` is the projection).
-        status: the solver's status string.
+        status: ``Status.OPTIMAL`` (the projection, or the most-margin forces when infeasible) or
+            ``Status.SOLVER_ERROR``.
+        solver_status: Clarabel's own status string (``"Solved"`` also for the shortcut).
         reason: why no safe forces exist (empty when feasible).
         forces: safe forces (or those with the most margin), world frame, (6, 3) [N].
         correction: ||forces - proposed|| over the stance legs (Frobenius) [N].
@@ -56,7 +60,8 @@ class ProjectionResult:
     """
 
     feasible: bool
-    status: str
+    status: Status
+    solver_status: str
     reason: str
     forces: np.ndarray
     correction: float
@@ -161,8 +166,8 @@ class ForceProjector:
         if not best.solved:
             reason = ("the load cannot be balanced by the stance toes at all (status "
                       f"{best.status}): check that toes stand on both walls and are not collinear")
-            return ProjectionResult(False, best.status, reason, proposed.copy(), 0.0, np.inf,
-                                    0.0, 0.0, elapsed, best.iterations)
+            return ProjectionResult(False, best.status, best.solver_status, reason, proposed.copy(), 0.0,
+                                    np.inf, 0.0, 0.0, elapsed, best.iterations)
         violation = float(max(best.x[-1], 0.0) * scale)
         box_text = "" if box == ForceBox() else f", inside the force box {box}"
         reason = (f"no forces satisfy the friction cone with s_mu = {s_mu}, torques within "
@@ -178,8 +183,8 @@ class ForceProjector:
         factors = factors_of(mats.legs, local, mats.torques(local), mats.friction,
                              self.hexapod.params.tau_max)
         correction = float(np.linalg.norm((forces - proposed)[mats.legs]))
-        return ProjectionResult(feasible, solution.status, reason, forces, correction, violation,
-                                factors.s_mu, factors.s_tau, elapsed, solution.iterations)
+        return ProjectionResult(feasible, solution.status, solution.solver_status, reason, forces, correction,
+                                violation, factors.s_mu, factors.s_tau, elapsed, solution.iterations)
 
 
 def _affine_shortcut(rows: ContactRows, a: np.ndarray, b: np.ndarray, target: np.ndarray,

@@ -1,8 +1,14 @@
 import numpy as np
 
-from planner import ForcePlanner, Hexapod
-from planner.nominal import nominal_stance
-from planner.stiffness import joint_targets, toe_forces, wall_deflections, whole_body_stiffness
+from planner import ForcePlanner, Hexapod, nominal_stance
+from planner.model import (
+    joint_targets,
+    joint_torques,
+    servo_offsets,
+    toe_forces,
+    wall_deflections,
+    whole_body_stiffness,
+)
 
 
 def test_gravity_only_forces_balance_the_load_and_push_outward(rng):
@@ -12,7 +18,7 @@ def test_gravity_only_forces_balance_the_load_and_push_outward(rng):
     p = stance.toes_from_com()
     # The walls squeeze the legs: each toe is pushed 1 cm back along its inward normal.
     delta_wall = 0.01 * stance.normals
-    forces, delta_com = toe_forces(stiffness, p, delta_wall, stance.load(hexapod))
+    forces, delta_com = toe_forces(stiffness, p, delta_wall, stance.external_wrench(hexapod))
     weight = hexapod.params.weight
     np.testing.assert_allclose(forces.sum(axis=0), [0, 0, weight], rtol=1e-6, atol=1e-6 * weight)
     np.testing.assert_allclose(np.cross(p, forces).sum(axis=0), 0, atol=1e-6 * weight)
@@ -34,13 +40,16 @@ def test_deflection_commands_realise_planned_forces_for_any_gauge(rng):
     stance = nominal_stance(hexapod)
     planned = ForcePlanner(hexapod).solve(stance)
     stiffness = hexapod.limb_stiffnesses(stance.joint_angles)
+    jac = hexapod.jacobians(stance.joint_angles)
+    offsets = servo_offsets(joint_torques(jac, planned.forces), hexapod.params.joint_stiffness)
     p = stance.toes_from_com()
     for delta_com in (np.zeros(6), rng.normal(size=6) * 1e-3):
-        delta_wall = wall_deflections(stiffness, p, planned.forces, delta_com)
-        forces, recovered = toe_forces(stiffness, p, delta_wall, stance.load(hexapod))
+        # J k^-1 J^T f is K^-1 f (eq. 1): the servo form of the deflection gives the forces back
+        delta_wall = wall_deflections(jac, offsets, p, delta_com)
+        forces, recovered = toe_forces(stiffness, p, delta_wall, stance.external_wrench(hexapod))
         np.testing.assert_allclose(forces, planned.forces, atol=1e-6)
         np.testing.assert_allclose(recovered, delta_com, atol=1e-9)
-    np.testing.assert_allclose(planned.delta_wall, wall_deflections(stiffness, p, planned.forces), atol=1e-12)
+    np.testing.assert_allclose(planned.delta_wall, wall_deflections(jac, offsets), atol=1e-12)
 
 
 def test_joint_targets_make_the_servos_exert_the_planned_torques():
@@ -48,7 +57,8 @@ def test_joint_targets_make_the_servos_exert_the_planned_torques():
     stance = nominal_stance(hexapod)
     planned = ForcePlanner(hexapod).solve(stance)
     jac = hexapod.jacobians(stance.joint_angles)
-    targets = joint_targets(stance.joint_angles, jac, hexapod.params.joint_stiffness, planned.forces)
+    targets = joint_targets(stance.joint_angles, joint_torques(jac, planned.forces),
+                            hexapod.params.joint_stiffness)
     servo = np.asarray(hexapod.params.joint_stiffness) * (targets - stance.joint_angles)
     np.testing.assert_allclose(servo, -planned.torques, atol=1e-9)
     np.testing.assert_allclose(targets, planned.joint_targets, atol=1e-12)

@@ -3,9 +3,7 @@
 import numpy as np
 import pytest
 
-from planner import scenarios
-from planner.errors import InvalidInputError
-from planner.terrain import Terrain
+from planner import InvalidInputError, Terrain, scenarios
 
 
 def _on_some_box_face(point, boxes, tol=1e-9):

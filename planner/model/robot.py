@@ -1,8 +1,8 @@
-"""The hexapod: its parameters (paper Table I) and per-leg kinematics and limb stiffness (eq. 1).
+"""The hexapod: its parameters (paper Table I) and per-leg kinematics.
 
-Frames (DESIGN §3): world z up, walls roughly normal to ±x, the robot climbs +z, forward is +y.
-The body frame has its origin at the centre of mass, x toward the right wall, y forward, z up.
-Leg order everywhere: ``LF, LM, LB, RF, RM, RB``; L legs reach the -x wall, R legs the +x wall.
+Frames (docs/ARCHITECTURE.md, Conventions): world z up, walls roughly normal to ±x, the robot
+climbs +z, forward is +y. The body frame has its origin at the centre of mass, x toward the right
+wall, y forward, z up. Leg order everywhere: ``LF, LM, LB, RF, RM, RB`` (:mod:`planner.legs`).
 
 Each leg has three joints: coxa yaw about the body z axis at the hip, then femur pitch and tibia
 pitch about a horizontal axis, both in the leg's vertical plane. In that plane, with
@@ -11,7 +11,8 @@ pitch about a horizontal axis, both in the leg's vertical plane. In that plane, 
     rho = l_coxa + l_femur cos(q2) + l_tibia cos(q2 + q3)
     h   =          l_femur sin(q2) + l_tibia sin(q2 + q3)
 
-IK takes the knee-up branch (q3 < 0: the femur rises, the tibia comes down to the wall).
+IK takes the knee-up branch (q3 < 0: the femur rises, the tibia comes down to the wall). The limb
+stiffness of eq. 1 is :func:`planner.model.stiffness.limb_stiffness` of these Jacobians.
 """
 
 from __future__ import annotations
@@ -22,11 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.errors import InvalidInputError, UnreachableError, checked_array
-
-LEG_NAMES: tuple[str, ...] = ("LF", "LM", "LB", "RF", "RM", "RB")
-N_LEGS = 6
-LEFT_LEGS = (0, 1, 2)
-RIGHT_LEGS = (3, 4, 5)
+from planner.legs import LEG_NAMES, N_LEGS
+from planner.model.stiffness import limb_stiffness
 
 
 def _default_mount_yaw() -> tuple[float, ...]:
@@ -36,7 +34,7 @@ def _default_mount_yaw() -> tuple[float, ...]:
 
 def _default_workspace_yaw() -> tuple[float, ...]:
     # The corner legs' workspace centres are yawed toward their wall, or they could not span a
-    # 1.23 m gap from a 0.2 m hexagon (DESIGN §4).
+    # 1.23 m gap from a 0.2 m hexagon (docs/ARCHITECTURE.md, Choices the paper leaves open).
     return tuple(np.deg2rad([165.0, 180.0, 195.0, 15.0, 0.0, -15.0]))
 
 
@@ -45,7 +43,8 @@ class HexapodParams:
     """Every physical parameter of the robot, shared by the planner and the simulator.
 
     Table I of the paper gives the link lengths, mass and torque limit; the rest are choices the
-    paper leaves open (DESIGN §4), documented here as defaults.
+    paper leaves open (docs/ARCHITECTURE.md, Choices the paper leaves open), documented here as
+    defaults.
     """
 
     coxa_length: float = 0.057
@@ -180,7 +179,6 @@ class Hexapod:
         self.params = params if params is not None else HexapodParams()
         self._hips = self.params.hip_positions()
         self._mount_yaw = np.asarray(self.params.mount_yaw, dtype=float)
-        self._gains_inv = np.diag(1.0 / np.asarray(self.params.joint_stiffness, dtype=float))
 
     # --- forward kinematics -------------------------------------------------------------
 
@@ -204,19 +202,23 @@ class Hexapod:
         """d(toe position)/dq of one leg, shape (3, 3) [m/rad]; column j is joint j's motion."""
         _check_leg(leg)
         q = checked_array(q, (3,), "q")
-        jac = self._jacobian_batch(self._mount_yaw[[leg]], q[None])[0]
+        jac = self.leg_jacobians([leg], q[None])[0]
         return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
 
     def jacobians(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
         """Jacobians of all six legs at once, shape (6, 3, 3) [m/rad], for joint angles (6, 3) [rad]."""
         q = checked_array(joint_angles, (N_LEGS, 3), "joint_angles")
-        jac = self._jacobian_batch(self._mount_yaw, q)
+        jac = self.leg_jacobians(range(N_LEGS), q)
         return jac if rotation_body_to_world is None else np.asarray(rotation_body_to_world) @ jac
 
-    def _jacobian_batch(self, mount_yaw: np.ndarray, q: np.ndarray) -> np.ndarray:
-        # Plain Python over at most six legs: numpy's per-call cost dominates at this size, and
-        # this runs in every force-planner and safety-filter call.
+    def leg_jacobians(self, legs, joint_angles: np.ndarray) -> np.ndarray:
+        """Body-frame Jacobians of the legs ``legs`` (n indices) at their joint angles (n, 3) [rad],
+        (n, 3, 3) [m/rad], without checking the inputs: for validated data on hot paths (a
+        :class:`~planner.model.stance.Stance`'s legs in every force-planner and filter call)."""
+        # Plain Python over at most six legs: numpy's per-call cost dominates at this size.
         p = self.params
+        mount_yaw = self._mount_yaw[np.asarray(legs, dtype=int)]
+        q = joint_angles
         l_c, l_f, l_t = p.coxa_length, p.femur_length, p.tibia_length
         rows = []
         for yaw, (q1, q2, q3) in zip(mount_yaw.tolist(), q.tolist()):
@@ -233,11 +235,10 @@ class Hexapod:
         return np.array(rows).reshape(-1, 3, 3)
 
     def limb_stiffnesses(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
-        """Limb stiffness of all six legs (eq. 1), shape (6, 3, 3) [N/m]."""
+        """Limb stiffness of all six legs (eq. 1, :func:`~planner.model.stiffness.limb_stiffness`),
+        shape (6, 3, 3) [N/m], for joint angles (6, 3) [rad]."""
         jac = self.jacobians(joint_angles, rotation_body_to_world)
-        gains = np.asarray(self.params.joint_stiffness, dtype=float)
-        compliance = (jac / gains) @ jac.transpose(0, 2, 1)
-        return np.linalg.inv(compliance)
+        return limb_stiffness(jac, self.params.joint_stiffness, legs=range(N_LEGS))
 
     # --- inverse kinematics -------------------------------------------------------------
 
@@ -258,31 +259,29 @@ class Hexapod:
         height = d[2]
         reach = np.hypot(rho, height)
         far, near = p.femur_length + p.tibia_length, abs(p.tibia_length - p.femur_length)
-        name = LEG_NAMES[leg]
         if reach > far or reach < near:
             raise UnreachableError(
-                f"leg {name}: toe target {np.round(toe, 4).tolist()} m is {reach:.4f} m from the "
-                f"femur axis, outside the leg's reach [{near:.3f}, {far:.3f}] m; move the target "
-                "closer to the hip or the body closer to the wall")
+                leg, toe, f"is {reach:.4f} m from the femur axis, outside the leg's reach "
+                f"[{near:.3f}, {far:.3f}] m; move the target closer to the hip or the body closer to "
+                "the wall")
         cos_knee = (reach**2 - p.femur_length**2 - p.tibia_length**2) / (
             2 * p.femur_length * p.tibia_length)
         q3 = -np.arccos(np.clip(cos_knee, -1.0, 1.0))
         q2 = np.arctan2(height, rho) - np.arctan2(
             p.tibia_length * np.sin(q3), p.femur_length + p.tibia_length * np.cos(q3))
         q = np.array([q1, _wrap(q2), q3])
-        self._check_limits(leg, q)
+        self._check_limits(leg, toe, q)
         return q
 
-    def _check_limits(self, leg: int, q: np.ndarray) -> None:
+    def _check_limits(self, leg: int, toe: np.ndarray, q: np.ndarray) -> None:
         p = self.params
         limits = [(-p.coxa_limit, p.coxa_limit), p.femur_limits, p.tibia_limits]
         for joint, (angle, (low, high)) in enumerate(zip(q, limits)):
             if not low - 1e-9 <= angle <= high + 1e-9:
                 joint_name = ("coxa", "femur", "tibia")[joint]
                 raise UnreachableError(
-                    f"leg {LEG_NAMES[leg]}: the {joint_name} angle {np.rad2deg(angle):.1f} deg "
-                    f"needed for this toe target is outside its limits "
-                    f"[{np.rad2deg(low):.1f}, {np.rad2deg(high):.1f}] deg")
+                    leg, toe, f"needs the {joint_name} angle {np.rad2deg(angle):.1f} deg, outside its "
+                    f"limits [{np.rad2deg(low):.1f}, {np.rad2deg(high):.1f}] deg")
 
     def is_reachable(self, leg: int, toe, rotation_body_to_world=None) -> bool:
         """Whether IK has a solution within the joint limits."""
@@ -292,46 +291,7 @@ class Hexapod:
             return False
         return True
 
-    # --- stiffness (eq. 1) ---------------------------------------------------------------
-
-    def limb_stiffness(self, leg: int, q, rotation_body_to_world=None) -> np.ndarray:
-        """Cartesian stiffness of the limb at the toe, ``K = (J k^-1 J^T)^-1``, (3, 3) [N/m].
-
-        Raises :class:`InvalidInputError` at a singular posture (stretched or folded leg), where
-        the limb has no finite stiffness matrix.
-        """
-        jac = self.jacobian(leg, q, rotation_body_to_world)
-        compliance = jac @ self._gains_inv @ jac.T
-        if np.linalg.cond(compliance) > 1e10:
-            raise InvalidInputError(
-                f"leg {LEG_NAMES[leg]} is at a singular posture (q = {np.round(q, 4).tolist()} rad): "
-                "its stiffness is undefined; bend the knee")
-        return np.linalg.inv(compliance)
 
 
 def _wrap(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
-
-
-def rotation_matrix(rpy) -> np.ndarray:
-    """Exact rotation body->world for roll, pitch, yaw ``(alpha, beta, gamma)`` [rad], R = Rz Ry Rx."""
-    roll, pitch, yaw = checked_array(rpy, (3,), "rpy")
-    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
-
-
-def linearized_rotation(rpy) -> np.ndarray:
-    """The paper's small-angle rotation (eq. 9): ``I + [Theta]_x`` for ``Theta = (alpha, beta, gamma)``."""
-    roll, pitch, yaw = checked_array(rpy, (3,), "rpy")
-    return np.array([[1.0, -yaw, pitch], [yaw, 1.0, -roll], [-pitch, roll, 1.0]])
-
-
-def skew(v) -> np.ndarray:
-    """Cross-product matrix: ``skew(v) @ u == np.cross(v, u)``; the paper's P_i (eq. 5) is skew(p_i)."""
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])

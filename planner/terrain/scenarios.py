@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from planner.errors import InvalidInputError
-from planner.terrain import Box, ContactRegion, Terrain
+from planner.terrain.walls import Box, ContactRegion, Terrain
 
 WALL_GAP = 1.23
 """Distance between the parallel walls in the paper [m]."""

@@ -1,32 +1,31 @@
-"""The contact-force SOCPs in force space, solved through Clarabel's own API (DESIGN §5).
+"""The rows shared by the contact-force SOCPs (the force planner and the safety projection).
 
-The force planner and the safety projection share one description of a stance's constraints,
-written in each stance toe's contact frame ``y_i = C_i f_i = (f_n, f_t1, f_t2)``:
+The problems are written in force space (the gauge-free form, docs/ARCHITECTURE.md, Choices the
+paper leaves open) and solved through Clarabel's own API (:mod:`planner.conic`). They share one
+description of a stance's constraints, written in each stance toe's contact frame
+``y_i = C_i f_i = (f_n, f_t1, f_t2)``:
 
 * equilibrium ``sum_i G_i C_i^T y_i = -[F_tot; M_tot]`` (eq. 3 summed: the gauge-free form),
 * torques ``tau_i = J_i^T C_i^T y_i`` bounded elementwise,
 * a minimum normal force ``f_n >= f_min``,
 * the friction cone shrunk by S_mu: ``||(f_t1, f_t2)|| <= (mu / S_mu) f_n``.
 
-The delta_wall commands are recovered afterwards from the forces (``planner.stiffness``).
+The delta_wall commands are recovered afterwards from the forces (:mod:`planner.model.stiffness`).
 
-A :class:`ClarabelProblem` is built once per stance mask with a fixed sparsity pattern (every
-entry that can ever be non-zero is stored, zeros included) and then only re-solved with new data
-through ``DefaultSolver.update``: no rebuild per instant.
+Each problem is a :class:`~planner.conic.ClarabelProblem` built once per stance mask with a fixed
+sparsity pattern and then only re-solved with new data: no rebuild per instant.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import clarabel
 import numpy as np
-import scipy.sparse as sp
 
-from planner.robot import Hexapod
-from planner.stance import Stance
+from planner.model.robot import Hexapod
+from planner.model.stance import Stance
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,10 +64,10 @@ class StanceMatrices:
         world_from_local = frames.transpose(0, 2, 1)  # C_k^T
         equilibrium = (wrench @ world_from_local).transpose(1, 0, 2).reshape(6, 3 * n)
         # The stance is validated already: skip the public method's checks on this hot path.
-        jac = stance.rotation_body_to_world @ hexapod._jacobian_batch(
-            hexapod._mount_yaw[legs], stance.joint_angles[legs])
+        jac = stance.rotation_body_to_world @ hexapod.leg_jacobians(legs, stance.joint_angles[legs])
         torque_blocks = jac.transpose(0, 2, 1) @ world_from_local
-        return cls(legs, frames, jac, equilibrium, torque_blocks, stance.load(hexapod), stance.mu[legs])
+        return cls(legs, frames, jac, equilibrium, torque_blocks, stance.external_wrench(hexapod),
+                   stance.mu[legs])
 
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Local forces (n, 3) -> world forces (6, 3) with zeros for lifted legs [N]."""
@@ -173,60 +172,3 @@ class ContactRows:
         scale[0::3] = cone_slope
         a[self.cone, np.arange(3 * n)] = -scale
         return a, b
-
-
-@dataclass(frozen=True)
-class Solution:
-    """What Clarabel returned: status, primal x, objective, iterations and wall time [s]."""
-
-    status: str
-    x: np.ndarray
-    objective: float
-    iterations: int
-    solve_time: float
-
-    @property
-    def solved(self) -> bool:
-        return self.status in ("Solved", "AlmostSolved")
-
-
-def default_settings() -> clarabel.DefaultSettings:
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.presolve_enable = False  # keeps every row, so data updates stay allowed
-    # Refinement costs a third of the solve on these small, well-scaled problems; the tests check
-    # equilibrium and the cones to 1e-6 relative without it.
-    settings.iterative_refinement_enable = False
-    return settings
-
-
-class ClarabelProblem:
-    """``min 1/2 x^T P x + q^T x  s.t.  b - A x in K`` with fixed cones and sparsity pattern.
-
-    ``pattern`` (m, nx) marks every entry of A that may be non-zero and ``p_diagonal`` (nx,) is the
-    fixed diagonal of P; :meth:`solve` takes the dense A, b, q of one instance and re-solves the one
-    Clarabel solver with them (built on the first call, updated in place afterwards).
-    """
-
-    def __init__(self, pattern: np.ndarray, cones: list, p_diagonal: np.ndarray,
-                 settings: clarabel.DefaultSettings | None = None) -> None:
-        self._cols, self._rows = np.nonzero(pattern.T)  # column-major order: CSC data order
-        indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
-        self._a = sp.csc_matrix((np.ones(len(self._rows)), self._rows, indptr), shape=pattern.shape)
-        self._p = sp.diags(p_diagonal, format="csc")
-        self._cones = cones
-        self._settings = settings or default_settings()
-        self._solver = None
-
-    def solve(self, a_dense: np.ndarray, b: np.ndarray, q: np.ndarray) -> Solution:
-        start = time.perf_counter()
-        data = a_dense[self._rows, self._cols]
-        if self._solver is None:
-            self._a.data[:] = data
-            self._solver = clarabel.DefaultSolver(self._p, q, self._a, b, self._cones, self._settings)
-        else:
-            self._solver.update(q=q, A=data, b=b)
-        result = self._solver.solve()
-        return Solution(str(result.status), np.asarray(result.x), float(result.obj_val),
-                        int(result.iterations), time.perf_counter() - start)
-

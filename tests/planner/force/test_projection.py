@@ -1,9 +1,16 @@
 import numpy as np
 import pytest
 
-from planner import ForcePlanner, Hexapod, InvalidInputError, project_forces, safety_factors
-from planner.nominal import nominal_stance
-from planner.reference import projection_reference
+from planner import (
+    ForcePlanner,
+    ForceSettings,
+    Hexapod,
+    InvalidInputError,
+    nominal_stance,
+    project_forces,
+    safety_factors,
+)
+from planner.force.reference import projection_reference
 
 
 def check_safe(hexapod, stance, forces, s_mu, s_tau, min_normal):
@@ -41,7 +48,8 @@ def test_random_proposals_come_out_safe_and_match_the_reference(rng, lifted):
 def test_safe_proposal_passes_unchanged():
     hexapod = Hexapod()
     stance = nominal_stance(hexapod)
-    safe = ForcePlanner(hexapod, s_mu=2.0).solve(stance).forces  # inside the 1.8 cone with room
+    # forces planned for S_mu = 2 lie inside the 1.8 cone with room
+    safe = ForcePlanner(hexapod, ForceSettings(s_mu=2.0)).solve(stance).forces
     result = project_forces(stance, safe, s_mu=1.8, min_normal_force=2.0)
     assert result.feasible
     np.testing.assert_allclose(result.forces, safe, atol=1e-9 * hexapod.params.weight)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from planner import Hexapod, HexapodParams, InvalidInputError, UnreachableError
-from planner.robot import linearized_rotation, rotation_matrix
+from planner.model import limb_stiffness, linearized_rotation, linearized_rotation_rows, rotation_matrix
 
 
 def random_joint_angles(rng, n):
@@ -56,7 +56,7 @@ def test_limb_stiffness_is_symmetric_positive_definite(rng):
     hexapod = Hexapod()
     for leg in range(6):
         q = random_joint_angles(rng, 1)[0]
-        stiffness = hexapod.limb_stiffness(leg, q)
+        stiffness = hexapod.limb_stiffnesses(np.tile(q, (6, 1)))[leg]
         np.testing.assert_allclose(stiffness, stiffness.T, rtol=1e-9, atol=1e-6)
         assert np.all(np.linalg.eigvalsh(stiffness) > 0)
         # A force K dx at the toe needs joint torques k dq with dx = J dq (eq. 1 read backwards).
@@ -66,11 +66,33 @@ def test_limb_stiffness_is_symmetric_positive_definite(rng):
                                    np.asarray(hexapod.params.joint_stiffness) * dq, rtol=1e-6)
 
 
+def test_a_stretched_leg_has_no_stiffness_and_the_error_names_it():
+    hexapod = Hexapod()
+    stretched = np.zeros((6, 3))
+    stretched[:, 2] = -0.5
+    stretched[4] = [0.0, 0.3, 0.0]  # RM straight: femur and tibia in line
+    jacobians = hexapod.jacobians(stretched)
+    with pytest.raises(InvalidInputError, match="RM.*singular"):
+        limb_stiffness(jacobians, hexapod.params.joint_stiffness, legs=range(6))
+
+
 def test_unreachable_target_says_which_leg_and_why():
     hexapod = Hexapod()
-    with pytest.raises(UnreachableError, match="LM.*outside the leg's reach"):
+    with pytest.raises(UnreachableError, match="LM.*outside the leg's reach") as caught:
         hexapod.inverse_kinematics(1, [-2.0, 0.0, 0.0])
+    assert caught.value.leg == 1
+    np.testing.assert_allclose(caught.value.target, [-2.0, 0.0, 0.0])
+    assert "outside the leg's reach" in caught.value.reason
     assert not hexapod.is_reachable(1, [-2.0, 0.0, 0.0])
+
+
+def test_a_target_beyond_a_joint_limit_names_the_joint():
+    hexapod = Hexapod()
+    p = hexapod.params
+    q = np.array([p.coxa_limit + 0.2, 0.3, -1.0])  # reachable, but the coxa beyond its limit
+    with pytest.raises(UnreachableError, match="coxa angle") as caught:
+        hexapod.inverse_kinematics(0, hexapod.forward_kinematics(0, q))
+    assert caught.value.leg == 0
 
 
 def test_workspace_ball_is_inside_the_reachable_set(rng):
@@ -116,3 +138,11 @@ def test_linearised_rotation_is_within_three_percent_below_ten_degrees(rng):
         exact = rotation_matrix(angles)
         error = np.linalg.norm(linearized_rotation(angles) - exact) / np.linalg.norm(exact)
         assert error < 0.03
+
+
+def test_the_micp_rows_of_a_rotated_body_point_are_eq_9(rng):
+    """The posture MICP writes R(Theta) v as v + B Theta; that is eq. 9's matrix applied to v."""
+    for _ in range(20):
+        v, angles = rng.normal(size=3), rng.normal(size=3) * 0.1
+        np.testing.assert_allclose(v + linearized_rotation_rows(v) @ angles, linearized_rotation(angles) @ v,
+                                   atol=1e-15)

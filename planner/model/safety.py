@@ -1,9 +1,13 @@
-"""Safety factors of a stance under given contact forces (eq. 7-8).
+"""The safety factors of a stance under given contact forces (eq. 7-8).
 
 Over the stance toes, ``mu_c = max ||f_t|| / f_n`` and ``tau_c = max |tau|`` with ``tau_i = J_i^T f_i``
 (the joint torque the wall's force produces; the motors apply ``-tau_i``, and the limits are
 symmetric so the sign does not matter); ``S_mu = mu / mu_c`` (the smallest ratio over the toes
 when mu differs per toe) and ``S_tau = tau_max / tau_c``.
+
+The per-toe quantities are :func:`critical_friction` and :func:`friction_margin`; every place
+that needs them, planned (the force problems) or measured (the environment, the studies), calls
+these two.
 """
 
 from __future__ import annotations
@@ -14,8 +18,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.errors import InvalidInputError
-from planner.robot import N_LEGS, Hexapod
-from planner.stance import Stance
+from planner.legs import N_LEGS
+from planner.model.robot import Hexapod
+from planner.model.stance import Stance
+from planner.model.stiffness import joint_torques
+
+
+def critical_friction(normal: float, tangential: float) -> float:
+    """``mu_c = ||f_t|| / f_n`` of one toe (eq. 7): the least friction coefficient that holds it,
+    from its normal force and the magnitude of its tangential force [N]; ``inf`` when the toe is
+    not pushed into the wall (f_n <= 0: it holds nothing)."""
+    return tangential / normal if normal > 0 else math.inf
+
+
+def friction_margin(mu: float, normal: float, tangential: float) -> float:
+    """``S_mu = mu / mu_c`` of one toe (eq. 7), written ``mu f_n / ||f_t||``: ``inf`` for a toe that
+    needs no friction, ``0`` for one not pushed into the wall."""
+    if normal <= 0:
+        return 0.0
+    return mu * normal / tangential if tangential > 0 else math.inf
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,14 +62,6 @@ class SafetyFactors:
     torques: np.ndarray
 
 
-def joint_torques(hexapod: Hexapod, stance: Stance, forces: np.ndarray) -> np.ndarray:
-    """tau_i = J_i^T f_i for every stance leg, (6, 3) [N m]; zero rows for lifted legs."""
-    jac = hexapod.jacobians(stance.joint_angles, stance.rotation_body_to_world)
-    torques = np.einsum("nji,nj->ni", jac, forces)
-    torques[~stance.in_stance] = 0.0
-    return torques
-
-
 def check_forces(forces) -> np.ndarray:
     """Validate a (6, 3) force array [N]."""
     forces = np.asarray(forces, dtype=float)
@@ -64,8 +77,9 @@ def safety_factors(hexapod: Hexapod, stance: Stance, forces) -> SafetyFactors:
     forces = check_forces(forces)
     legs = stance.legs
     local = np.einsum("nij,nj->ni", stance.frames[legs], forces[legs])
-    torques = joint_torques(hexapod, stance, forces)[legs]
-    return factors_of(legs, local, torques, stance.mu[legs], hexapod.params.tau_max)
+    jacobians = hexapod.jacobians(stance.joint_angles, stance.rotation_body_to_world)[legs]
+    return factors_of(legs, local, joint_torques(jacobians, forces[legs]), stance.mu[legs],
+                      hexapod.params.tau_max)
 
 
 def factors_of(legs: np.ndarray, local: np.ndarray, torques: np.ndarray, mu: np.ndarray,
@@ -78,12 +92,9 @@ def factors_of(legs: np.ndarray, local: np.ndarray, torques: np.ndarray, mu: np.
     for leg, (f_n, f_t1, f_t2), tau, mu_leg in zip(legs.tolist(), local.tolist(), torques.tolist(),
                                                    mu.tolist()):
         tangential = math.hypot(f_t1, f_t2)
-        # A stance toe that is not pushed into the wall holds nothing: it has no friction margin.
-        ratio = tangential / f_n if f_n > 0 else math.inf
-        mu_c_per_leg[leg] = ratio
+        mu_c_per_leg[leg] = critical_friction(f_n, tangential)
         tau_c_per_leg[leg] = max(abs(tau[0]), abs(tau[1]), abs(tau[2]))
-        if ratio > 0:
-            s_mu = min(s_mu, mu_leg / ratio)
+        s_mu = min(s_mu, friction_margin(mu_leg, f_n, tangential))
     tau_c = max(tau_c_per_leg)
     full_torques = np.zeros((N_LEGS, 3))
     full_torques[legs] = torques

@@ -1,4 +1,5 @@
-"""A stance: what the force planner, the safety factors and the projection need about one instant."""
+"""A stance: what the force planner, the safety factors and the projection need about one instant,
+and the contact frames its forces are written in."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from functools import cached_property
 import numpy as np
 
 from planner.errors import InvalidInputError, checked_array
-from planner.robot import N_LEGS, Hexapod
+from planner.legs import N_LEGS
+from planner.model.robot import Hexapod
 
 _EYE3 = np.eye(3)
 
@@ -111,8 +113,9 @@ class Stance:
         """Contact frames of all six toes, (6, 3, 3); see :func:`contact_frames`."""
         return contact_frames(self.normals)
 
-    def load(self, hexapod: Hexapod) -> np.ndarray:
-        """External wrench on the body about the COM, [F_tot, M_tot], shape (6,) [N, N m]: gravity."""
+    def external_wrench(self, hexapod: Hexapod) -> np.ndarray:
+        """The external load on the body about the COM, [F_tot, M_tot] of eq. 3, shape (6,) [N, N m]:
+        the weight of the robot and its payload."""
         weight = (hexapod.params.mass + self.payload) * hexapod.params.gravity
         return np.array([0.0, 0.0, -weight, 0.0, 0.0, 0.0])
 

@@ -1,9 +1,10 @@
-"""The posture problem as an NLP with exact rotations (paper IV-A, last paragraph), by CasADi + IPOPT.
+"""The posture problem as an NLP with exact rotations (paper IV-A, last paragraph), by CasADi + IPOPT
+(``method="nlp"``).
 
-Same variables, step bounds, cost, gait and leg clearance as the MICP of :mod:`planner.posture`,
-but the region of every toe in every round is given (e.g. the MICP's choice) and the workspace
-constraint (and the hips' clearance rows) use the exact rotation ``R = Rz(yaw) Ry(pitch) Rx(roll)``
-of :func:`planner.robot.rotation_matrix`:
+Same variables, step bounds, cost, gait and leg clearance as the MICP
+(:class:`~planner.posture.formulation.Formulation`), but the region of every toe in every round is
+given (e.g. the MICP's choice) and the workspace constraint (and the hips' clearance rows) use the
+exact rotation ``R = Rz(yaw) Ry(pitch) Rx(roll)`` of :func:`planner.model.rotation.rotation_entries`:
 
     ||toes[j, i] - com[b] - R(rpy[b]) v_i||^2 <= workspace_radius^2
 
@@ -18,31 +19,21 @@ import time
 import numpy as np
 
 from planner.errors import SolverUnavailableError
-from planner.posture import (
-    _COM,
-    _RPY,
-    Formulation,
-    PosturePlan,
-    make_plan,
-    not_found,
-    region_choice_from_names,
-)
-from planner.robot import N_LEGS
+from planner.legs import N_LEGS
+from planner.model.rotation import rotation_entries
+from planner.posture.formulation import COM, RPY, Formulation
+from planner.posture.result import PosturePlan, found_plan, not_found_plan, region_choice_from_names
+from planner.status import Status
 
 _FEASIBILITY_TOL = 1e-6
 
 
 def _rotation(rpy):
+    """The exact rotation matrix of CasADi symbols ``rpy`` (3,)."""
     import casadi as ca
 
-    roll, pitch, yaw = rpy[0], rpy[1], rpy[2]
-    cr, sr, cp, sinp = ca.cos(roll), ca.sin(roll), ca.cos(pitch), ca.sin(pitch)
-    cy, sy = ca.cos(yaw), ca.sin(yaw)
-    return ca.vertcat(
-        ca.horzcat(cy * cp, cy * sinp * sr - sy * cr, cy * sinp * cr + sy * sr),
-        ca.horzcat(sy * cp, sy * sinp * sr + cy * cr, sy * sinp * cr - cy * sr),
-        ca.horzcat(-sinp, cp * sr, cp * cr),
-    )
+    rows = rotation_entries(rpy[0], rpy[1], rpy[2], cos=ca.cos, sin=ca.sin)
+    return ca.vertcat(*[ca.horzcat(*row) for row in rows])
 
 
 def solve_nlp(form: Formulation, assignment, guess: PosturePlan | None, time_limit: float,
@@ -50,7 +41,7 @@ def solve_nlp(form: Formulation, assignment, guess: PosturePlan | None, time_lim
     """Solve the postures with exact rotations for a fixed region ``assignment`` (M tuples of 6 names).
 
     Args:
-        form: the problem (see :class:`planner.posture.Formulation`).
+        form: the problem (see :class:`~planner.posture.formulation.Formulation`).
         assignment: the region name of each toe in rounds 1..M.
         guess: a plan to start IPOPT from (e.g. the MICP's), or None for a straight-line guess.
         time_limit: IPOPT's wall-time limit [s].
@@ -75,11 +66,11 @@ def solve_nlp(form: Formulation, assignment, guess: PosturePlan | None, time_lim
     for soc in form.socs:
         toe = x[form.toe_index(soc.toe_round, soc.leg).tolist()]
         if soc.body_round >= 1:
-            com = x[form.index(soc.body_round, _COM).tolist()]
-            rpy = x[form.index(soc.body_round, _RPY).tolist()]
+            com = x[form.index(soc.body_round, COM).tolist()]
+            rpy = x[form.index(soc.body_round, RPY).tolist()]
             hip = com + _rotation(rpy) @ ca.DM(form.centers[soc.leg])
         else:
-            hip = ca.DM(form.q0[_COM] + form.centers[soc.leg])
+            hip = ca.DM(form.q0[COM] + form.centers[soc.leg])
         d = toe - hip
         constraints.append(ca.dot(d, d))
         lower.append(-np.inf)
@@ -96,15 +87,16 @@ def solve_nlp(form: Formulation, assignment, guess: PosturePlan | None, time_lim
         lower.append(b[-2])
         upper.append(b[-2])
     hips = form.params.hip_positions()
-    for (j, leg, r), (kind, at, point_leg, n, bound) in zip(form.clearance_owner, form.clearance_points):
+    for (j, leg, r), point in zip(form.clearance_owner, form.clearance_points):
         if choice[(j, leg)] != r:
             continue
+        kind, at, point_leg, n, bound = point.kind, point.round, point.leg, point.normal, point.bound
         if kind == "toe":
             point = x[form.toe_index(at, point_leg).tolist()]
         else:
-            point = x[form.index(at, _COM).tolist()]
+            point = x[form.index(at, COM).tolist()]
             if kind == "hip":
-                point = point + _rotation(x[form.index(at, _RPY).tolist()]) @ ca.DM(hips[point_leg])
+                point = point + _rotation(x[form.index(at, RPY).tolist()]) @ ca.DM(hips[point_leg])
         constraints.append(ca.dot(ca.DM(n), point))
         lower.append(-np.inf)
         upper.append(bound)
@@ -128,21 +120,21 @@ def solve_nlp(form: Formulation, assignment, guess: PosturePlan | None, time_lim
     status = stats.get("return_status", "unknown")
     # the workspace rows are squared distances [m^2]; the tolerance on them is correspondingly small
     if status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and violation <= _FEASIBILITY_TOL:
-        return make_plan(form, values, choice, status="optimal", reason="local optimum (IPOPT)",
-                         method="nlp", solver="ipopt", gap=0.0, start=start)
+        return found_plan(form, values, choice, status=Status.OPTIMAL, reason="local optimum (IPOPT)",
+                          method="nlp", solver="ipopt", gap=0.0, start=start)
     if status == "Infeasible_Problem_Detected":
-        return not_found(form, "infeasible",
-                         "IPOPT found the postures infeasible with exact rotations for this region "
-                         "assignment; try another assignment or more rounds", "nlp", "ipopt", start)
-    return not_found(form, "solver_error", f"IPOPT stopped with {status!r} (violation {violation:.1e})",
-                     "nlp", "ipopt", start)
+        return not_found_plan(form, Status.INFEASIBLE,
+                              "IPOPT found the postures infeasible with exact rotations for this region "
+                              "assignment; try another assignment or more rounds", "nlp", "ipopt", start)
+    return not_found_plan(form, Status.SOLVER_ERROR,
+                          f"IPOPT stopped with {status!r} (violation {violation:.1e})", "nlp", "ipopt", start)
 
 
 def _initial_guess(form: Formulation, choice, guess: PosturePlan | None) -> np.ndarray:
     if guess is not None and guess.found and guess.rounds == form.rounds:
-        return np.concatenate([np.concatenate([guess.com[j], guess.rpy[j], guess.toes[j].ravel()])
-                               for j in range(1, form.rounds + 1)])
-    goal = np.concatenate([form.terrain.goal_com, np.zeros(3), form.goal_toes.ravel()])
+        return form.vector_of(guess.com, guess.rpy, guess.toes)
+    goal = form.goal.copy()
+    goal[RPY] = 0.0
     x0 = []
     for j in range(1, form.rounds + 1):
         q = form.q0 + (goal - form.q0) * j / form.rounds

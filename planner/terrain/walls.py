@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,11 @@ class ContactRegion:
             raise InvalidInputError(
                 f"region {self.name!r}: the polygon is not convex or its vertices are not in order")
 
+    @cached_property
+    def _edges(self) -> tuple[np.ndarray, np.ndarray]:
+        """The in-plane edges as ``A p <= b``, computed once (a region is immutable)."""
+        return self._edge_halfspaces()
+
     def _edge_halfspaces(self) -> tuple[np.ndarray, np.ndarray]:
         v = self.vertices
         centroid = v.mean(axis=0)
@@ -96,8 +102,9 @@ class ContactRegion:
         return np.array(rows), np.array(rhs)
 
     def halfspaces(self) -> tuple[np.ndarray, np.ndarray]:
-        """In-plane edges as ``A p <= b`` (A (k, 3), b (k,)); the plane itself is :meth:`plane`."""
-        return self._edge_halfspaces()
+        """In-plane edges as ``A p <= b`` (A (k, 3), b (k,)); the plane itself is :meth:`plane`.
+        The arrays are shared between calls: do not modify them."""
+        return self._edges
 
     def plane(self) -> tuple[np.ndarray, float]:
         """The plane as ``(n, d)`` with ``n @ p == d`` on it and ``n @ p > d`` on the robot's side."""

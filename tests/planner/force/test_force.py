@@ -1,10 +1,18 @@
 import numpy as np
 import pytest
 
-from planner import ForcePlanner, Hexapod, InvalidInputError, Stance, safety_factors
-from planner.nominal import nominal_stance
-from planner.reference import force_plan_reference
-from planner.robot import rotation_matrix
+from planner import (
+    ForcePlanner,
+    ForceSettings,
+    Hexapod,
+    InvalidInputError,
+    Stance,
+    Status,
+    nominal_stance,
+    rotation_matrix,
+    safety_factors,
+)
+from planner.force.reference import force_plan_reference
 
 S_MU = 1.8
 
@@ -67,12 +75,11 @@ def test_random_stances_meet_every_constraint(rng, lifted):
 def test_fast_path_agrees_with_cvxpy_reference(rng):
     hexapod = Hexapod()
     for normal_weight in (0.05, 0.3):
-        planner = ForcePlanner(hexapod, normal_weight=normal_weight)
+        planner = ForcePlanner(hexapod, ForceSettings(normal_weight=normal_weight))
         for lifted in (None, 1, 3):
             stance = perturbed_stance(hexapod, rng, lifted)
             fast = planner.solve(stance)
-            reference = force_plan_reference(hexapod, stance, S_MU, normal_weight,
-                                             regularization=planner.regularization)
+            reference = force_plan_reference(hexapod, stance, planner.settings)
             assert reference.status == "optimal"
             assert fast.objective == pytest.approx(reference.objective, rel=1e-4, abs=1e-6)
             scale = np.abs(reference.forces).max()
@@ -82,26 +89,26 @@ def test_fast_path_agrees_with_cvxpy_reference(rng):
 def test_normal_weight_trades_torque_for_friction_margin():
     hexapod = Hexapod()
     stance = nominal_stance(hexapod)
-    soft = ForcePlanner(hexapod, normal_weight=0.02).solve(stance)
-    hard = ForcePlanner(hexapod, normal_weight=1.0).solve(stance)
+    soft = ForcePlanner(hexapod, ForceSettings(normal_weight=0.02)).solve(stance)
+    hard = ForcePlanner(hexapod, ForceSettings(normal_weight=1.0)).solve(stance)
     assert hard.forces_local[:, 0].sum() > soft.forces_local[:, 0].sum()
     assert hard.s_tau < soft.s_tau
-    capped = ForcePlanner(hexapod, normal_weight=1.0, min_s_tau=2.0).solve(stance)
+    capped = ForcePlanner(hexapod, ForceSettings(normal_weight=1.0, min_s_tau=2.0)).solve(stance)
     assert capped.s_tau >= 2.0 * (1 - 1e-6)
 
 
 @pytest.mark.parametrize("lifted", [None, 2])
 def test_force_bounds_hold_and_keep_every_other_constraint(rng, lifted):
     hexapod = Hexapod()
-    free = ForcePlanner(hexapod, normal_weight=1.0)
+    free = ForcePlanner(hexapod, ForceSettings(normal_weight=1.0))
     for _ in range(3):
         stance = perturbed_stance(hexapod, rng, lifted)
         unbounded = free.solve(stance)
         assert unbounded.found, unbounded.reason
         top = 0.8 * unbounded.forces_local[:, 0].max()  # below the optimum's largest push: binding
         tangent = 0.9 * np.abs(unbounded.forces_local[:, 1:]).max()
-        bounded = ForcePlanner(hexapod, normal_weight=1.0, max_normal_force=top,
-                               max_tangent_force=tangent).solve(stance)
+        bounded = ForcePlanner(hexapod, ForceSettings(normal_weight=1.0, max_normal_force=top,
+                                                      max_tangent_force=tangent)).solve(stance)
         assert bounded.found, bounded.reason
         check_physics(hexapod, stance, bounded)
         assert bounded.forces_local[:, 0].max() <= top * (1 + 1e-6)
@@ -113,7 +120,7 @@ def test_force_bounds_that_cannot_carry_the_weight_are_an_infeasible_result():
     hexapod = Hexapod()
     stance = nominal_stance(hexapod)
     # Six toes inside mu/S_mu cones with f_n <= 5 N carry at most 6 * 5 / 1.8 N < m g.
-    result = ForcePlanner(hexapod, max_normal_force=5.0).solve(stance)
+    result = ForcePlanner(hexapod, ForceSettings(max_normal_force=5.0)).solve(stance)
     assert not result.found
     assert "force bounds" in result.reason
 
@@ -122,7 +129,7 @@ def test_low_friction_is_an_infeasible_result_with_a_reason():
     hexapod = Hexapod()
     result = ForcePlanner(hexapod).solve(nominal_stance(hexapod, mu=0.1))
     assert not result.found
-    assert "Infeasible" in result.status
+    assert result.status == Status.INFEASIBLE and "Infeasible" in result.solver_status
     assert "S_tau" in result.reason or "friction" in result.reason
     assert np.all(result.forces == 0)
 
@@ -134,7 +141,7 @@ def test_planner_is_reused_across_stances_and_masks(rng):
     planner.solve(perturbed_stance(hexapod, rng, None))
     again = planner.solve(perturbed_stance(hexapod, np.random.default_rng(0), 2))
     assert first.found and again.found
-    assert len(planner._problems) == 2
+    assert planner.n_problems == 2
 
 
 @pytest.mark.parametrize("change, match", [
@@ -153,12 +160,32 @@ def test_bad_stances_raise_errors_that_say_what_to_change(change, match):
 
 def test_bad_planner_settings_raise():
     with pytest.raises(InvalidInputError, match="s_mu"):
-        ForcePlanner(s_mu=0.5)
+        ForceSettings(s_mu=0.5)
     with pytest.raises(InvalidInputError, match="max_normal_force"):
-        ForcePlanner(max_normal_force=0.0)
+        ForceSettings(max_normal_force=0.0)
     with pytest.raises(InvalidInputError, match="below min_normal_force"):
-        ForcePlanner(min_normal_force=20.0, max_normal_force=10.0)
+        ForceSettings(min_normal_force=20.0, max_normal_force=10.0)
     with pytest.raises(InvalidInputError, match="max_tangent_force"):
-        ForcePlanner(max_tangent_force=float("nan"))
+        ForceSettings(max_tangent_force=float("nan"))
+    with pytest.raises(InvalidInputError, match="ForceSettings"):
+        ForcePlanner(Hexapod(), {"s_mu": 2.0})
     with pytest.raises(InvalidInputError, match="Stance"):
         ForcePlanner().solve("not a stance")
+
+
+def test_settings_round_trip_and_reject_unknown_keys():
+    settings = ForceSettings(s_mu=2.2, max_normal_force=160.0)
+    assert ForceSettings.from_dict(settings.to_dict()) == settings
+    with pytest.raises(InvalidInputError, match="unknown keys"):
+        ForceSettings.from_dict({"s_mu": 2.0, "weight": 1.0})
+
+
+def test_the_reported_size_is_the_problem_built_with_its_force_box():
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod)
+    plain = ForcePlanner(hexapod).solve(stance)
+    boxed = ForcePlanner(hexapod, ForceSettings(max_normal_force=300.0, max_tangent_force=200.0)
+                         ).solve(stance)
+    assert (plain.n_variables, plain.n_constraints) == (19, 6 + 10 * 6 + 1)
+    # one row per normal bound and two per tangent, for each of the six toes
+    assert (boxed.n_variables, boxed.n_constraints) == (19, plain.n_constraints + 6 + 4 * 6)

@@ -3,13 +3,29 @@
 import numpy as np
 import pytest
 
-from planner import scenarios
-from planner.errors import InvalidInputError, SolverUnavailableError
-from planner.posture import PosturePlanner, StepBounds, nominal_stance
-from planner.robot import HexapodParams, linearized_rotation, rotation_matrix
-from planner.terrain import Terrain
+from planner import (
+    Hexapod,
+    HexapodParams,
+    InvalidInputError,
+    PosturePlanner,
+    PostureSettings,
+    SolverUnavailableError,
+    Status,
+    StepBounds,
+    Terrain,
+    linearized_rotation,
+    nearest_footholds,
+    rotation_matrix,
+    scenarios,
+)
+from planner.posture.hulls import hull_3d, region_hull
 
 TOL = 1e-5  # [m], [rad]: solver feasibility tolerances are 1e-6 and below
+
+
+def planner_with(**settings) -> PosturePlanner:
+    """A posture planner with these :class:`PostureSettings` fields changed."""
+    return PosturePlanner(settings=PostureSettings(**settings))
 
 
 def _moved(terrain: Terrain, start_z: float, climb: float) -> Terrain:
@@ -24,7 +40,7 @@ def _moved(terrain: Terrain, start_z: float, climb: float) -> Terrain:
 def _check_plan(terrain: Terrain, plan, planner: PosturePlanner, rotation=linearized_rotation):
     """Every constraint of the posture problem, checked from the plan alone."""
     assert plan.found, plan.reason
-    params, steps = planner.params, planner.steps
+    params, steps = planner.params, planner.settings.steps
     centers, radius = params.workspace_centers(), params.workspace_radius
     m = plan.rounds
     assert np.allclose(plan.com[0], terrain.start_com) and np.allclose(plan.rpy[0], 0.0)
@@ -76,9 +92,9 @@ def test_the_start_stance_is_on_the_walls_and_within_every_workspace():
     params = HexapodParams()
     for name, make in scenarios.BUILT_IN.items():
         terrain = make()
-        toes, names, distances = nominal_stance(terrain, terrain.start_com, params=params)
-        assert np.all(distances <= params.workspace_radius), name
-        for toe, region in zip(toes, names):
+        footholds = nearest_footholds(terrain, terrain.start_com, params=params)
+        assert np.all(footholds.distances <= params.workspace_radius), name
+        for toe, region in zip(footholds.toes, footholds.regions):
             assert terrain.region(region).contains(toe)
 
 
@@ -95,9 +111,9 @@ SHORT_CASES = {
 def test_each_scenario_plans_a_short_horizon_that_satisfies_every_constraint(name):
     start_z, climb, rounds = SHORT_CASES[name]
     terrain = _moved(scenarios.by_name(name), start_z, climb)
-    planner = PosturePlanner()
-    plan = planner.plan(terrain, rounds, time_limit=60)
-    assert plan.status == "optimal" and plan.gap <= 1e-4
+    planner = planner_with(time_limit=60)
+    plan = planner.plan(terrain, rounds)
+    assert plan.status == Status.OPTIMAL and plan.gap <= 1e-4
     _check_plan(terrain, plan, planner)
     assert plan.com.shape == (rounds + 1, 3) and plan.toes.shape == (rounds + 1, 6, 3)
     assert plan.n_continuous == 24 * rounds
@@ -116,7 +132,7 @@ def test_micp_and_nlp_agree_when_rotations_are_small():
     terrain = _moved(scenarios.angled(10.0), 0.5, 0.2)
     planner = PosturePlanner()
     micp = planner.plan(terrain, 2)
-    nlp = planner.plan(terrain, 2, method="nlp", assignment=micp.regions[1:], warm_start=micp)
+    nlp = planner_with(method="nlp").plan(terrain, 2, assignment=micp.regions[1:], warm_start=micp)
     assert nlp.found and nlp.method == "nlp"
     assert np.max(np.abs(micp.rpy)) < np.deg2rad(2.0)
     _check_plan(terrain, nlp, planner, rotation=rotation_matrix)
@@ -127,7 +143,7 @@ def test_micp_and_nlp_agree_when_rotations_are_small():
 
 def test_nlp_without_assignment_uses_the_micp_regions():
     terrain = _moved(scenarios.parallel(), 0.5, 0.2)
-    plan = PosturePlanner().plan(terrain, 2, method="nlp")
+    plan = planner_with(method="nlp").plan(terrain, 2)
     assert plan.found and plan.solver == "ipopt"
     _check_plan(terrain, plan, PosturePlanner(), rotation=rotation_matrix)
 
@@ -135,14 +151,14 @@ def test_nlp_without_assignment_uses_the_micp_regions():
 def test_an_unreachable_goal_is_reported_with_the_rounds_needed():
     terrain = scenarios.parallel(climb=1.0)   # 1 m at 0.1 m per round needs 10 rounds
     plan = PosturePlanner().plan(terrain, 4)
-    assert not plan.found and plan.status == "unreachable_goal"
+    assert not plan.found and plan.status == Status.UNREACHABLE_GOAL
     assert "at least 10 rounds" in plan.reason
     assert np.all(np.isnan(plan.com))
 
 
 def test_walls_out_of_reach_are_reported_as_no_contact():
     plan = PosturePlanner().plan(scenarios.parallel(gap=2.0), 3)
-    assert not plan.found and plan.status == "no_contact"
+    assert not plan.found and plan.status == Status.NO_CONTACT
     assert "LF" in plan.reason and "workspace" in plan.reason
 
 
@@ -160,18 +176,29 @@ def test_bad_input_raises_with_what_to_change():
     with pytest.raises(InvalidInputError, match="rounds"):
         planner.plan(terrain, 0)
     with pytest.raises(InvalidInputError, match="method"):
-        planner.plan(terrain, 3, method="milp")
+        PostureSettings(method="milp")
     with pytest.raises(InvalidInputError, match="solver"):
-        planner.plan(terrain, 3, solver="cplex")
+        PostureSettings(solver="cplex")
     with pytest.raises(InvalidInputError, match="Terrain"):
         planner.plan({"regions": []}, 3)
     with pytest.raises(InvalidInputError, match="rel_gap"):
-        planner.plan(terrain, 3, rel_gap=-1.0)
+        PostureSettings(rel_gap=-1.0)
     with pytest.raises(InvalidInputError, match="StepBounds.com"):
         StepBounds(com=[0.1, -0.1, 0.1])
+    with pytest.raises(InvalidInputError, match="PostureSettings"):
+        PosturePlanner(settings={"solver": "bnb"})
     with pytest.raises(InvalidInputError, match="right wall"):
-        planner.plan(_moved(terrain, 0.5, 0.2), 1, method="nlp",
-                     assignment=[("left", "left", "left", "left", "right", "right")])
+        planner_with(method="nlp").plan(_moved(terrain, 0.5, 0.2), 1,
+                                        assignment=[("left", "left", "left", "left", "right", "right")])
+
+
+def test_settings_round_trip_through_their_dict():
+    settings = PostureSettings(steps=StepBounds(com=[0.05, 0.1, 0.12]), interleaved=True, solver="bnb",
+                               time_limit=5.0)
+    again = PostureSettings.from_dict(settings.to_dict())
+    assert again.to_dict() == settings.to_dict()
+    with pytest.raises(InvalidInputError, match="unknown keys"):
+        PostureSettings.from_dict({"solver": "bnb", "gap": 0.1})
 
 
 def test_gurobi_is_never_picked_silently():
@@ -179,7 +206,7 @@ def test_gurobi_is_never_picked_silently():
         import gurobipy  # noqa: F401
     except ImportError:
         with pytest.raises(SolverUnavailableError, match="scip"):
-            PosturePlanner().plan(_moved(scenarios.parallel(), 0.5, 0.2), 2, solver="gurobi")
+            planner_with(solver="gurobi").plan(_moved(scenarios.parallel(), 0.5, 0.2), 2)
         return
     pytest.skip("gurobipy is installed; the licence decides")
 
@@ -189,9 +216,9 @@ def test_the_branch_and_bound_reaches_the_scip_optimum(name):
     start_z, climb, rounds = {"obstacle": (0.6, 0.3, 3), "steps": (0.75, 0.25, 3)}[name]
     terrain = _moved(scenarios.by_name(name), start_z, climb)
     planner = PosturePlanner()
-    scip = planner.plan(terrain, rounds, solver="scip")
-    bnb = planner.plan(terrain, rounds, solver="bnb")
-    assert bnb.status == "optimal" and bnb.gap <= 1e-4 and bnb.n_binary == scip.n_binary
+    scip = planner_with(solver="scip").plan(terrain, rounds)
+    bnb = planner_with(solver="bnb").plan(terrain, rounds)
+    assert bnb.status == Status.OPTIMAL and bnb.gap <= 1e-4 and bnb.n_binary == scip.n_binary
     _check_plan(terrain, bnb, planner)
     # both proven within 1e-4 of their own bound; SCIP's tolerances (1e-6 on the cones) allow it a
     # slightly different cost, so compare at a little more than the gap
@@ -202,9 +229,9 @@ def test_the_branch_and_bound_reaches_the_scip_optimum(name):
 def test_obstacle_twelve_rounds_bnb_matches_scip_and_turns_the_body():
     terrain = scenarios.obstacle()
     planner = PosturePlanner()
-    scip = planner.plan(terrain, scenarios.ROUNDS["obstacle"], solver="scip", time_limit=600)
-    bnb = planner.plan(terrain, scenarios.ROUNDS["obstacle"], solver="bnb")
-    assert scip.status == bnb.status == "optimal"
+    scip = planner_with(solver="scip", time_limit=600).plan(terrain, scenarios.ROUNDS["obstacle"])
+    bnb = planner_with(solver="bnb").plan(terrain, scenarios.ROUNDS["obstacle"])
+    assert scip.status == bnb.status == Status.OPTIMAL
     _check_plan(terrain, bnb, planner)
     assert bnb.cost == pytest.approx(scip.cost, rel=1e-4)
     assert np.max(np.abs(bnb.rpy)) > np.deg2rad(2.0)
@@ -218,12 +245,12 @@ def test_the_mirror_image_of_a_plan_is_a_plan_of_the_same_cost():
     planner = PosturePlanner()
     form = planner.formulation(terrain, 3)
     assert form.is_mirror_symmetric()
-    plan = planner.plan(terrain, 3, solver="bnb")
+    plan = planner_with(solver="bnb").plan(terrain, 3)
     flip, swap = np.array([-1.0, 1.0, 1.0]), [3, 4, 5, 0, 1, 2]
     mirrored_com, mirrored_rpy = plan.com * flip, plan.rpy * np.array([1.0, -1.0, -1.0])
     mirrored_toes = plan.toes[:, swap] * flip
-    x = np.concatenate([np.concatenate([mirrored_com[j], mirrored_rpy[j], mirrored_toes[j].ravel()])
-                        for j in range(1, 4)])
+    assert form.cost_of(form.vector_of(plan.com, plan.rpy, plan.toes)) == pytest.approx(plan.cost, rel=1e-12)
+    x = form.vector_of(mirrored_com, mirrored_rpy, mirrored_toes)
     assert form.cost_of(x) == pytest.approx(plan.cost, rel=1e-9)
     from dataclasses import replace
 
@@ -238,7 +265,7 @@ def test_the_mirror_image_of_a_plan_is_a_plan_of_the_same_cost():
 
 def test_interleaved_gait_keeps_each_toe_in_reach_of_the_next_body_too():
     terrain = _moved(scenarios.parallel(), 0.5, 0.3)
-    planner = PosturePlanner(interleaved=True)
+    planner = planner_with(interleaved=True)
     plan = planner.plan(terrain, 3)
     _check_plan(terrain, plan, planner)
     params = planner.params
@@ -251,29 +278,27 @@ def test_interleaved_gait_keeps_each_toe_in_reach_of_the_next_body_too():
 @pytest.mark.parametrize("solver", ["bnb", "scip"])
 def test_a_time_limit_returns_the_best_plan_so_far_or_says_none_was_found(solver):
     terrain = scenarios.steps()
-    plan = PosturePlanner().plan(terrain, 6, solver=solver, time_limit=0.3)
+    plan = planner_with(solver=solver, time_limit=0.3).plan(terrain, 6)
     assert plan.solve_time < 5.0
     if plan.found:
-        assert plan.status == "feasible" and plan.gap > 1e-4 and "gap" in plan.reason
+        assert plan.status == Status.FEASIBLE and plan.gap > 1e-4 and "gap" in plan.reason
     else:
-        assert plan.status == "time_limit" and "time_limit" in plan.reason
+        assert plan.status == Status.TIME_LIMIT and "time_limit" in plan.reason
 
 
 def test_region_hulls_are_the_convex_hulls_of_the_regions(rng):
     """The B&B's node relaxation: a toe allowed several regions lies in the hull of their union."""
     from scipy.spatial import ConvexHull
 
-    from planner.posture import _hull_3d, _region_hull
-
     for terrain in (scenarios.obstacle(), scenarios.steps()):
         regions = terrain.regions_on("left")
-        c, d, e, f = _region_hull(list(regions))
+        c, d, e, f = region_hull(list(regions))
         vertices = np.vstack([r.vertices for r in regions])
         assert np.all(vertices @ c.T - d <= 1e-9) and np.all(np.abs(vertices @ e.T - f) <= 1e-9)
         # every facet touches the union: nothing looser than the hull
         assert np.all(np.min(np.abs(vertices @ c.T - d), axis=0) <= 1e-9)
     points = rng.normal(size=(12, 3))
-    a, b = _hull_3d(points)
+    a, b = hull_3d(points)
     hull = ConvexHull(points)
     probes = rng.normal(size=(500, 3)) * 1.5
     ours = np.all(probes @ a.T - b <= 1e-9, axis=1)
@@ -300,11 +325,10 @@ def test_the_obstacle_plan_keeps_every_leg_off_the_obstacle():
     """Through the whole gait (each toe's swing along the straight line between its footholds with
     the body at the step's pose, then the body's pushes), the femur and tibia axes stay at least a
     link radius outside the obstacle, and the body's centre plane outside it by half its thickness."""
-    from planner.gait import gait_instants
-    from planner.robot import Hexapod
+    from planner import gait_instants
 
     terrain = scenarios.obstacle()
-    plan = PosturePlanner().plan(terrain, scenarios.ROUNDS["obstacle"], solver="bnb")
+    plan = planner_with(solver="bnb").plan(terrain, scenarios.ROUNDS["obstacle"])
     assert plan.found and plan.com[-1, 2] > 1.25   # over the obstacle's top (1.2 m)
     hexapod = Hexapod()
     params = hexapod.params

@@ -1,0 +1,433 @@
+"""The project's own branch-and-bound over region assignments (``solver="bnb"``), each node's
+convex relaxation solved by Clarabel."""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from planner.conic import clarabel_settings
+from planner.posture.formulation import ROUND_SIZE, RPY, Formulation
+from planner.posture.hulls import region_hull
+from planner.posture.result import PosturePlan, found_plan, not_found_plan, time_to_within
+from planner.status import Status
+
+
+class NodeSolver:
+    """Solves the convex relaxation of a node (each toe in the hull of its allowed regions).
+
+    When every (round, toe) has the same number of plane equalities whatever subset of its
+    candidates is allowed (all candidates coplanar, or a single one), each (round, toe) gets a
+    fixed block of hull rows, padded with repeated rows, so every node has the same sparsity:
+    one Clarabel solver is set up once and each node only updates A's values and b, which skips
+    the set-up (~40 % of a node's time on the obstacle MICP), and the variables pinned by their
+    bounds are eliminated (~12 %). Otherwise each node is set up anew.
+    """
+
+    def __init__(self, form: Formulation) -> None:
+        self.form = form
+        n = form.n
+        self.P = sp.triu(2.0 * form.P).tocsc()
+        # Only round 1's bounds and the rotation limits: the other bounds are implied by the step
+        # rows (start +- j step), the hull rows (the wall's extent) and the cones (the reach), and
+        # every row less makes each interior-point solve cheaper.
+        keep = np.concatenate([np.arange(ROUND_SIZE)]
+                              + [form.index(j, RPY) for j in range(2, form.rounds + 1)])
+        eye = sp.identity(n, format="csr")[keep]
+        steps = needed_step_rows(form)
+        rows, rhs = [eye, -eye, form.G[steps]], [form.ub[keep], -form.lb[keep], form.h[steps]]
+        if form.is_mirror_symmetric():   # -sum_j pitch[j] <= 0, see Formulation.is_mirror_symmetric
+            pitch = [form.index(j, RPY)[1] for j in range(1, form.rounds + 1)]
+            rows.append(sp.csr_matrix((-np.ones(len(pitch)), ([0] * len(pitch), pitch)), shape=(1, n)))
+            rhs.append(np.zeros(1))
+        # the clearance rows, relaxed by their big-M except where a node fixes the toe's region
+        # (:meth:`_clearance_b`): same rows in every node, only their right-hand sides change
+        self.clearance_start = sum(block.shape[0] for block in rows)
+        rows.append(form.C)
+        rhs.append(form.c_rhs + form.clearance_big_m)
+        key_index = {key: k for k, key in enumerate(form.candidates)}
+        self.clearance_key = np.array([key_index[(j, leg)] for j, leg, _ in form.clearance_owner], dtype=int)
+        self.clearance_region = np.array([r for _, _, r in form.clearance_owner], dtype=int)
+        fixed = sp.vstack(rows).tocoo()
+        self.fixed = (fixed.row, fixed.col, fixed.data, np.concatenate(rhs))
+        # SOC blocks (radius; F x + g): s = b - A x with A = [0; -F], b = [radius; g]
+        f = form.F.tocoo()
+        soc_rhs = np.zeros(4 * len(form.socs))
+        soc_rhs[0::4] = form.radius
+        soc_rhs[(np.arange(len(form.g)) // 3) * 4 + 1 + np.arange(len(form.g)) % 3] = form.g
+        self.soc = ((f.row // 3) * 4 + 1 + f.row % 3, f.col, -f.data, soc_rhs)
+        self.n_soc = len(form.socs)
+        self.settings = clarabel_settings(equilibrate=False, tolerance=1e-8)
+        self.solves = 0
+        self.keys = list(form.candidates)
+        self.blocks: dict[tuple, tuple] = {}   # (key, allowed) -> (eq rows (k,3), eq rhs, ineq, rhs)
+        self.hulls: dict[frozenset, tuple] = {}
+        subsets = {key: [frozenset(c) for size in range(1, len(options) + 1)
+                         for c in itertools.combinations(options, size)]
+                   for key, options in form.candidates.items()}
+        for key, options in subsets.items():
+            for allowed in options:
+                self._block(key, allowed)
+        n_eq = {key: {len(self.blocks[(key, a)][1]) for a in options} for key, options in subsets.items()}
+        self.fixed_structure = all(len(counts) == 1 for counts in n_eq.values())
+        self.ineq_size: dict | None = None
+        if self.fixed_structure:
+            self.eq_size = {key: counts.pop() for key, counts in n_eq.items()}
+            self.ineq_size = {key: max(len(self.blocks[(key, a)][3]) for a in options)
+                              for key, options in subsets.items()}
+            root = {key: frozenset(options) for key, options in form.candidates.items()}
+            a, b, _ = self._assemble(root)
+            a, b = self._prepare_reduction(a, b)
+            self._prepare_updates(a)
+            self.settings.presolve_enable = False   # presolve would change the rows between nodes
+            self.solver = clarabel.DefaultSolver(self.P_free, self.q_free, self.A, b, self.cones,
+                                                 self.settings)
+            if not self.solver.is_data_update_allowed():
+                self.fixed_structure = False
+            else:
+                self._prepare_slices(root)
+
+    def _clearance_b(self, allowed: dict) -> np.ndarray:
+        """Right-hand sides of the clearance rows at a node: exact where the toe's region is fixed."""
+        single = np.array([next(iter(allowed[key])) if len(allowed[key]) == 1 else -1 for key in self.keys])
+        binding = single[self.clearance_key] == self.clearance_region
+        return self.form.c_rhs + np.where(binding, 0.0, self.form.clearance_big_m)
+
+    def _block(self, key: tuple[int, int], allowed: frozenset) -> tuple:
+        if (key, allowed) not in self.blocks:
+            if allowed not in self.hulls:
+                self.hulls[allowed] = region_hull([self.form.regions[r] for r in sorted(allowed)])
+            c, d, e, f = self.hulls[allowed]
+            self.blocks[(key, allowed)] = (e, f, c, d)
+        return self.blocks[(key, allowed)]
+
+    def _padded(self, key, allowed) -> tuple:
+        e, f, c, d = self._block(key, allowed)
+        pad = self.ineq_size[key] - len(d)
+        if pad:
+            c, d = np.vstack([c, np.repeat(c[-1:], pad, axis=0)]), np.concatenate([d, np.repeat(d[-1], pad)])
+        return e, f, c, d
+
+    def _assemble(self, allowed: dict) -> tuple:
+        """(A as COO triplets, b, cones) of a node; rows: equalities, inequalities, cones."""
+        form = self.form
+        padded = self.ineq_size is not None
+        pieces = [self._padded(key, allowed[key]) if padded else self._block(key, allowed[key])
+                  for key in self.keys]
+        rows, cols, vals, rhs = [], [], [], []
+        offset = 0
+
+        def add(matrix, vector, idx):
+            nonlocal offset
+            k = len(vector)
+            rows.append(np.repeat(np.arange(k), 3) + offset)
+            cols.append(np.tile(idx, k))
+            vals.append(matrix.ravel())
+            rhs.append(vector)
+            offset += k
+
+        for key, (e, f, _, _) in zip(self.keys, pieces):
+            add(e, f, form.toe_index(*key))
+        n_eq = offset
+        r, c, v, b = self.fixed
+        rows.append(r + offset)
+        cols.append(c)
+        vals.append(v)
+        rhs.append(b)
+        offset += len(b)
+        for key, (_, _, c_rows, d) in zip(self.keys, pieces):
+            add(c_rows, d, form.toe_index(*key))
+        n_ineq = offset - n_eq
+        self._n_eq, self._n_ineq = n_eq, n_ineq
+        r, c, v, b = self.soc
+        rows.append(r + offset)
+        cols.append(c)
+        vals.append(v)
+        rhs.append(b)
+        coo = (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))
+        cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
+            clarabel.SecondOrderConeT(4)] * self.n_soc
+        b = np.concatenate(rhs)
+        start = n_eq + self.clearance_start
+        b[start:start + len(form.c_rhs)] = self._clearance_b(allowed)
+        return coo, b, cones
+
+    def _prepare_reduction(self, coo, b: np.ndarray) -> tuple[tuple, np.ndarray]:
+        """Eliminate the variables whose bounds pin them (a toe's x on a flat wall: every candidate
+        region of the toe lies on one plane x = const): fewer columns, and the rows left with no
+        free entry (those planes, their bounds) dropped; each node then solves a smaller KKT system.
+        """
+        form = self.form
+        rows, cols, vals = coo
+        fixed = form.ub - form.lb <= 1e-12
+        self.free = np.flatnonzero(~fixed)
+        self.pinned = np.flatnonzero(fixed)
+        self.t = form.lb[self.pinned]
+        value = np.zeros(form.n)
+        value[self.pinned] = self.t
+        column_map = np.full(form.n, -1)
+        column_map[self.free] = np.arange(len(self.free))
+        n_linear = self._n_eq + self._n_ineq
+        has_free = np.bincount(rows[column_map[cols] >= 0], minlength=len(b)) > 0
+        keep_row = has_free | (np.arange(len(b)) >= n_linear)        # cone rows always stay
+        residual = b - np.bincount(rows, weights=vals * value[cols], minlength=len(b))
+        dropped = ~keep_row
+        eq = np.arange(len(b)) < self._n_eq
+        # a dropped row is the same in every node: violated, no node is feasible
+        self.infeasible = bool(np.any(np.abs(residual[dropped & eq]) > 1e-9)
+                               or np.any(residual[dropped & ~eq] < -1e-9))
+        row_map = np.cumsum(keep_row) - 1
+        self.keep_rows = np.flatnonzero(keep_row)
+        self.pinned_entries = np.flatnonzero(fixed[cols])
+        self.pinned_weight = value[cols[self.pinned_entries]]
+        self.pinned_rows = rows[self.pinned_entries]
+        self.keep_entries = np.flatnonzero(~fixed[cols] & keep_row[rows])
+        n_eq = int(np.count_nonzero(keep_row[:self._n_eq]))
+        n_ineq = int(np.count_nonzero(keep_row[self._n_eq:n_linear]))
+        self.cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
+            clarabel.SecondOrderConeT(4)] * self.n_soc
+        p_full = form.P.tocsr()
+        p_free = p_full[self.free][:, self.free]
+        self.P_free = sp.triu(2.0 * p_free).tocsc()
+        self.q_free = form.c[self.free] + 2.0 * (p_full[self.free][:, self.pinned] @ self.t)
+        p_pinned = p_full[self.pinned][:, self.pinned]
+        self.const_free = form.const + float(self.t @ (p_pinned @ self.t) + form.c[self.pinned] @ self.t)
+        self.n_rows = len(b)
+        reduced = (row_map[rows[self.keep_entries]], column_map[cols[self.keep_entries]],
+                   vals[self.keep_entries])
+        return reduced, self._reduce_b(vals, b)
+
+    def _reduce_b(self, vals: np.ndarray, b: np.ndarray) -> np.ndarray:
+        shift = np.bincount(self.pinned_rows, weights=vals[self.pinned_entries] * self.pinned_weight,
+                            minlength=self.n_rows)
+        return (b - shift)[self.keep_rows]
+
+    def _prepare_updates(self, coo) -> None:
+        rows, cols, vals = coo
+        marker = np.arange(1, len(vals) + 1, dtype=float)
+        shape = (int(rows.max()) + 1, len(self.free))
+        # keep explicit zeros: build the CSC from the markers, then map values through them
+        self.A = sp.csc_matrix((marker, (rows, cols)), shape=shape)
+        self.perm = self.A.data.astype(int) - 1
+        self.A.data = vals[self.perm]
+
+    def _prepare_slices(self, root: dict) -> None:
+        """Where each (round, toe)'s hull values and right-hand sides sit in the COO values and b."""
+        (_, _, vals), b, _ = self._assemble(root)
+        self.base_vals, self.base_b = vals, b
+        self.val_slices, self.b_slices = {}, {}
+        eq_offset, eq_rows = 0, sum(self.eq_size.values())
+        ineq_offset = eq_rows + len(self.fixed[3])
+        val_eq, val_ineq = 0, 3 * eq_rows + len(self.fixed[2])
+        for key in self.keys:
+            k = self.eq_size[key]
+            self.val_slices[key] = [slice(val_eq, val_eq + 3 * k)]
+            self.b_slices[key] = [slice(eq_offset, eq_offset + k)]
+            val_eq, eq_offset = val_eq + 3 * k, eq_offset + k
+        for key in self.keys:
+            k = self.ineq_size[key]
+            self.val_slices[key].append(slice(val_ineq, val_ineq + 3 * k))
+            self.b_slices[key].append(slice(ineq_offset, ineq_offset + k))
+            val_ineq, ineq_offset = val_ineq + 3 * k, ineq_offset + k
+        self.flat: dict[tuple, tuple] = {}
+
+    def _update_data(self, allowed: dict) -> tuple[np.ndarray, np.ndarray]:
+        vals, b = self.base_vals.copy(), self.base_b.copy()
+        for key in self.keys:
+            cache_key = (key, allowed[key])
+            if cache_key not in self.flat:
+                e, f, c, d = self._padded(key, allowed[key])
+                self.flat[cache_key] = (e.ravel(), f, c.ravel(), d)
+            e, f, c, d = self.flat[cache_key]
+            (ve, vi), (be, bi) = self.val_slices[key], self.b_slices[key]
+            vals[ve], vals[vi], b[be], b[bi] = e, c, f, d
+        start = sum(self.eq_size.values()) + self.clearance_start
+        b[start:start + len(self.form.c_rhs)] = self._clearance_b(allowed)
+        return vals[self.keep_entries][self.perm], self._reduce_b(vals, b)
+
+    def solve(self, allowed: dict[tuple[int, int], frozenset]) -> tuple[float, np.ndarray] | None:
+        """(bound, x) of the node's relaxation, or None when it is infeasible."""
+        form = self.form
+        if self.fixed_structure:
+            if self.infeasible:
+                return None
+            vals, b = self._update_data(allowed)
+            self.solver.update(A=vals, b=b)
+            solution = self.solver.solve()
+            self.solves += 1
+            if str(solution.status) not in ("Solved", "AlmostSolved"):
+                return None
+            x = np.empty(form.n)
+            x[self.free], x[self.pinned] = np.asarray(solution.x), self.t
+            return float(solution.obj_val) + self.const_free, x
+        else:
+            (rows, cols, vals), b, cones = self._assemble(allowed)
+            a = sp.csc_matrix((vals, (rows, cols)), shape=(len(b), form.n))
+            solution = clarabel.DefaultSolver(self.P, form.c, a, b, cones, self.settings).solve()
+        self.solves += 1
+        if str(solution.status) not in ("Solved", "AlmostSolved"):
+            return None
+        return float(solution.obj_val) + form.const, np.asarray(solution.x)
+
+
+def needed_step_rows(form: Formulation) -> np.ndarray:
+    """Rows of ``form.G`` that can bind: a toe coordinate fixed by the one plane of all its
+    candidate regions in both rounds (a vertical wall's x, say) cannot step."""
+    fixed = {}
+    for (j, leg), options in form.candidates.items():
+        planes = {(tuple(np.round(form.regions[r].normal, 12)), round(form.regions[r].plane()[1], 12))
+                  for r in options}
+        if len(planes) == 1:
+            (normal, d), = planes
+            axis = np.flatnonzero(np.abs(np.array(normal)) > 1 - 1e-12)
+            if axis.size == 1:
+                fixed[(j, leg)] = (int(axis[0]), d)
+    keep = []
+    row = 0
+    for j in range(2, form.rounds + 1):
+        for k in range(ROUND_SIZE):
+            leg, axis = (k - 6) // 3, (k - 6) % 3
+            same = (k >= 6 and (j, leg) in fixed and fixed[(j, leg)] == fixed.get((j - 1, leg))
+                    and fixed[(j, leg)][0] == axis)
+            if not same:
+                keep += [row, row + 1]
+            row += 2
+    return np.array(keep, dtype=int)
+
+
+def propagate(form: Formulation, allowed: dict, boxes: dict, j: int, leg: int) -> bool:
+    """Remove regions other rounds of ``leg`` cannot reach from round ``j``'s single region; False when
+    some (round, leg) is left without a region."""
+    (r,) = allowed[(j, leg)]
+    low, high = boxes[r]
+    for other in range(1, form.rounds + 1):
+        if other == j or len(allowed[(other, leg)]) == 1 and other != j:
+            continue
+        reach = abs(other - j) * form.steps.toe
+        keep = frozenset(q for q in allowed[(other, leg)]
+                         if np.all(boxes[q][0] <= high + reach + 1e-12)
+                         and np.all(boxes[q][1] >= low - reach - 1e-12))
+        if not keep:
+            return False
+        allowed[(other, leg)] = keep
+    return True
+
+
+def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float) -> PosturePlan:
+    """Branch-and-bound over the region of each toe in each round, each node solved by Clarabel.
+
+    A node allows each (round, toe) a subset of its candidate regions; its relaxation puts the toe
+    in the convex hull of that subset (:func:`_region_hull`, exact when the subset is one region),
+    a convex QP with cones. Nodes are taken best bound first; a node's children inherit its bound
+    and are only solved when taken (lazily), so children pruned by a better plan cost nothing.
+    Branching splits the (round, toe) whose relaxed toe is farthest from every allowed region into
+    single regions; fixing a region removes, in the toe's other rounds, the regions it cannot reach
+    within the step bounds; a subproblem reached again by fixing in another order is skipped. A
+    plan is found when a node's relaxed toes all lie in allowed regions (its relaxation is then
+    exact). Proven: the search stops when the best open bound is within ``rel_gap`` of the plan.
+
+    What it costs on the obstacle scenario, 8 rounds (96 binaries): 42 node solves of ~5 ms each.
+    Because the search is best-first, the first plan within 1 % comes near the end of the search
+    (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
+    """
+
+    solver = NodeSolver(form)
+    boxes = {r: (reg.vertices.min(axis=0), reg.vertices.max(axis=0)) for r, reg in enumerate(form.regions)}
+    root = {key: frozenset(options) for key, options in form.candidates.items()}
+    for (j, leg), options in list(root.items()):
+        if len(options) == 1 and not propagate(form, root, boxes, j, leg):
+            return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start)
+    best: list = [np.inf, None, None]   # cost, x, choice
+    history: list[tuple[float, float]] = []
+
+    keys = list(form.candidates)
+    toe_columns = np.array([form.toe_index(*key) for key in keys])          # (K, 3)
+    region_a = [form.region_rows[r][0] for r in range(len(form.regions))]
+    region_b = [form.region_rows[r][1] for r in range(len(form.regions))]
+
+    def distances(x: np.ndarray) -> np.ndarray:
+        """Largest row violation of every toe for every region, its clearance rows included, (K, R) [m]."""
+        toes = x[toe_columns]
+        table = np.stack([np.maximum((toes @ a.T - b).max(axis=1), 0.0)
+                          for a, b in zip(region_a, region_b)], axis=1)
+        if len(form.c_rhs):
+            np.maximum.at(table, (solver.clearance_key, solver.clearance_region), form.C @ x - form.c_rhs)
+        return table
+
+    def branch_key(x: np.ndarray, allowed: dict):
+        """The (round, toe) whose relaxed toe is farthest from all its allowed regions, or None."""
+        table = distances(x)
+        worst, worst_distance = None, 1e-6
+        for k, key in enumerate(keys):
+            regions = allowed[key]
+            if len(regions) == 1:
+                continue
+            distance = min(table[k, r] for r in regions)
+            if distance > worst_distance:
+                worst, worst_distance = key, distance
+        return worst
+
+    def record(cost: float, x: np.ndarray, allowed: dict) -> None:
+        if cost < best[0]:
+            table = distances(x)
+            chosen = {key: min(sorted(allowed[key]), key=lambda r: table[k, r]) for k, key in enumerate(keys)}
+            best[:] = [cost, x, chosen]
+            history.append((time.perf_counter() - start, cost))
+
+    counter = 0
+    seen = {frozenset(root.items())}
+    queue = [(-np.inf, counter, root, None)]
+    lower_bound = -np.inf
+    status = "optimal"
+    pruned_by_bound = False
+    while queue:
+        if time.perf_counter() - start > time_limit:
+            status = "time_limit"
+            break
+        bound, _, allowed, x = heapq.heappop(queue)
+        lower_bound = bound
+        if bound >= best[0] - rel_gap * abs(best[0]):   # every node left is as bad: proven
+            lower_bound = min(bound, best[0])
+            pruned_by_bound = True
+            break
+        if x is None:   # lazily solve the node when it is first taken
+            result = solver.solve(allowed)
+            if result is None:
+                continue
+            node_bound, x = result
+            counter += 1
+            heapq.heappush(queue, (max(node_bound, bound), counter, allowed, x))
+            continue
+        worst = branch_key(x, allowed)
+        if worst is None:   # every relaxed toe lies in an allowed region: the relaxation is a plan
+            record(bound, x, allowed)
+            continue
+        for r in sorted(allowed[worst]):
+            child = dict(allowed)
+            child[worst] = frozenset([r])
+            if not propagate(form, child, boxes, *worst):
+                continue
+            signature = frozenset(child.items())
+            if signature in seen:   # the same subproblem, reached by fixing in another order
+                continue
+            seen.add(signature)
+            counter += 1
+            heapq.heappush(queue, (bound, counter, child, None))
+    if best[1] is None:
+        if status == "time_limit":
+            return not_found_plan(form, Status.TIME_LIMIT, "the branch-and-bound found no plan within "
+                                  "time_limit", "micp", "bnb", start)
+        return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start)
+    if status == "optimal" and not pruned_by_bound:   # every node explored
+        lower_bound = best[0]
+    gap = max(best[0] - lower_bound, 0.0) / max(abs(best[0]), 1e-12)
+    proven = status == "optimal" and gap <= rel_gap + 1e-12
+    return found_plan(form, best[1], best[2], status=Status.OPTIMAL if proven else Status.FEASIBLE,
+                      reason="" if proven else f"stopped ({status}) at relative gap {gap:.2e}",
+                      method="micp", solver="bnb", gap=gap, start=start,
+                      time_to_first=time_to_within(history, best[0]))
