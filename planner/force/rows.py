@@ -26,6 +26,7 @@ import numpy as np
 
 from planner.model.robot import Hexapod
 from planner.model.stance import Stance
+from planner.model.stiffness import wrench_maps
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,12 +56,7 @@ class StanceMatrices:
         legs = stance.legs
         n = len(legs)
         frames = stance.frames[legs]
-        p = stance.toes[legs] - stance.com
-        wrench = np.zeros((n, 6, 3))  # G_k = [I; skew(p_k)], written entry by entry (cheapest here)
-        wrench[:, 0, 0] = wrench[:, 1, 1] = wrench[:, 2, 2] = 1.0
-        wrench[:, 3, 1], wrench[:, 3, 2] = -p[:, 2], p[:, 1]
-        wrench[:, 4, 0], wrench[:, 4, 2] = p[:, 2], -p[:, 0]
-        wrench[:, 5, 0], wrench[:, 5, 1] = -p[:, 1], p[:, 0]
+        wrench = wrench_maps(stance.toes[legs] - stance.com)  # G_k = [I; P_k] (eq. 5)
         world_from_local = frames.transpose(0, 2, 1)  # C_k^T
         equilibrium = (wrench @ world_from_local).transpose(1, 0, 2).reshape(6, 3 * n)
         # The stance is validated already: skip the public method's checks on this hot path.

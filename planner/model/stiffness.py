@@ -27,7 +27,6 @@ import numpy as np
 
 from planner.errors import InvalidInputError
 from planner.legs import LEG_NAMES
-from planner.model.rotation import skew
 
 
 def limb_stiffness(jacobians: np.ndarray, joint_stiffness, legs=None) -> np.ndarray:
@@ -54,11 +53,17 @@ def limb_stiffness(jacobians: np.ndarray, joint_stiffness, legs=None) -> np.ndar
 
 
 def wrench_maps(toes_from_com: np.ndarray) -> np.ndarray:
-    """``G_i = [I; P_i]`` for each toe, shape (n, 6, 3): ``G_i @ f_i`` is f_i's wrench about the COM."""
+    """``G_i = [I; P_i]`` for each toe, shape (n, 6, 3): ``G_i @ f_i`` is f_i's wrench about the COM.
+
+    ``P_i = skew(p_i)`` (eq. 5) written entry by entry for all toes at once: this runs in every
+    force-planner and safety-filter call, where a loop over :func:`skew` costs more than the rest.
+    """
     p = np.asarray(toes_from_com, dtype=float)
     maps = np.zeros((len(p), 6, 3))
-    maps[:, :3, :] = np.eye(3)
-    maps[:, 3:, :] = np.array([skew(row) for row in p])
+    maps[:, 0, 0] = maps[:, 1, 1] = maps[:, 2, 2] = 1.0
+    maps[:, 3, 1], maps[:, 3, 2] = -p[:, 2], p[:, 1]
+    maps[:, 4, 0], maps[:, 4, 2] = p[:, 2], -p[:, 0]
+    maps[:, 5, 0], maps[:, 5, 1] = -p[:, 1], p[:, 0]
     return maps
 
 
