@@ -156,7 +156,7 @@ def compare_plan(args: argparse.Namespace) -> int:
 
 
 def validate_feasibility(args: argparse.Namespace) -> int:
-    from climb_env.feasibility_check import summary, validate
+    from climb_env.studies.feasibility_check import summary, validate
     from planner.feasibility import FeasibilityGrid
 
     points = validate(FeasibilityGrid.load(args.grid), count=args.samples, seed=args.seed)

@@ -15,11 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planner import scenarios
-from planner.climb import ClimbPlan, plan_climb
-from planner.posture import PosturePlanner, StepBounds
-from planner.robot import Hexapod
-from planner.terrain import Terrain
+from planner import ClimbPlan, Hexapod, PosturePlanner, Terrain, plan_climb, scenarios
+from planner.posture import StepBounds  # not exported by planner's __init__
 
 PLAN_DIR = Path(__file__).parent / "plans"
 """Folder of the shipped plans."""

@@ -2,7 +2,7 @@
 
 import pytest
 
-from climb_env.feasibility_check import run_expert
+from climb_env.studies.feasibility_check import run_expert
 from planner import scenarios
 from planner.climb import plan_climb, replan_forces
 

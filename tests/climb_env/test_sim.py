@@ -5,7 +5,13 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from climb_env.sim import TOE_FRICTION, ClimbSim, _quaternion_from_matrix, wall_friction, wall_offsets
+from climb_env.sim.simulator import (
+    TOE_FRICTION,
+    ClimbSim,
+    _quaternion_from_matrix,
+    wall_friction,
+    wall_offsets,
+)
 from planner import ForcePlanner, Stance, scenarios
 from planner.robot import LEFT_LEGS, RIGHT_LEGS, Hexapod, rotation_matrix
 

@@ -8,7 +8,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from climb_env.urdf import hexapod_urdf, joint_names, link_masses, toe_link_names
+from climb_env.sim import hexapod_urdf, joint_names, link_masses, toe_link_names
 from planner.robot import Hexapod, HexapodParams, rotation_matrix
 
 

@@ -53,15 +53,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from climb_env.controller import PHASES, GaitController, GaitTiming
+from climb_env.gait import PHASES, GaitController, GaitTiming
 from climb_env.plan_store import make_plan, shipped_plan
 from climb_env.sim import ClimbSim
-from planner.climb import ClimbPlan
-from planner.errors import UnreachableError
-from planner.force import ForcePlanner
-from planner.robot import N_LEGS, Hexapod
-from planner.stance import Stance
-from planner.terrain import Terrain
+from planner import N_LEGS, ClimbPlan, ForcePlanner, Hexapod, Stance, Terrain, UnreachableError
 
 NORMAL_FORCE_RANGE = (0.0, 160.0)
 """Normal force an action entry of -1 and +1 asks for [N]. The plans mostly stay below ≈ 120 N, but

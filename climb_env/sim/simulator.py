@@ -31,10 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from climb_env.urdf import hexapod_urdf, joint_names, toe_link_names
-from planner.errors import checked_array
-from planner.robot import N_LEGS, HexapodParams
-from planner.terrain import Box, Terrain
+from climb_env.sim.urdf import hexapod_urdf, joint_names, toe_link_names
+from planner import N_LEGS, Box, HexapodParams, Terrain, checked_array
 
 TOE_FRICTION = 1.0
 """Lateral friction coefficient of the toe spheres; the walls carry ``mu / TOE_FRICTION``."""

@@ -28,10 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.climb import ClimbPlan
-from planner.errors import UnreachableError
-from planner.robot import N_LEGS, Hexapod, rotation_matrix
-from planner.stance import contact_frames
+from planner import N_LEGS, ClimbPlan, Hexapod, UnreachableError, contact_frames, rotation_matrix
 
 PHASES = ("unload", "retract", "move", "approach", "preload", "push", "settle")
 """The phases of the schedule; ``Command.phase`` is one of them."""

@@ -18,8 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from climb_env.env import TwoWallClimbEnv
-from planner import scenarios
-from planner.climb import ClimbPlan, plan_climb, replan_forces
+from planner import ClimbPlan, plan_climb, replan_forces, scenarios
 from planner.feasibility import FORCE_FAILURE, KINEMATIC_FAILURE, LABELS, SUCCESS, FeasibilityGrid
 
 

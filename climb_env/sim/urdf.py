@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.robot import LEG_NAMES, HexapodParams
+from planner import LEG_NAMES, HexapodParams
 
 TOE_MASS_FRACTION = 0.05
 """Share of each leg's mass carried by its toe sphere."""
