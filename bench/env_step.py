@@ -32,8 +32,7 @@ import numpy as np
 import pybullet as pb
 
 from climb_env.sim import ClimbSim
-from planner import ForcePlanner, Hexapod, Stance, scenarios
-from planner.robot import LEFT_LEGS
+from planner import LEFT_LEGS, ForcePlanner, Hexapod, Stance, scenarios
 
 
 def braced_stance(terrain, hexapod: Hexapod) -> Stance:
@@ -69,7 +68,7 @@ def main() -> None:
     client, n = sim.client_id, sim.substeps
     saved = pb.saveState(physicsClientId=client)
 
-    robot, joints = sim.robot_id, sim._joint_ids
+    robot, joints = sim.robot_id, sim.joint_ids
     held_torques = sim.applied_torques.ravel().tolist()
 
     def bare() -> float:

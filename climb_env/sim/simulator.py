@@ -1,18 +1,18 @@
-"""The simulation core: the hexapod between the walls of a :class:`~planner.terrain.Terrain` in PyBullet.
+"""The PyBullet backend: the hexapod between the walls of a :class:`~planner.Terrain`.
 
 :class:`ClimbSim` owns one PyBullet client (DIRECT, or GUI for a human to watch) and passes its id
-on every call; there is no global client. It builds the walls from ``Terrain.boxes``, loads the
-URDF generated from the robot's :class:`~planner.robot.HexapodParams`, and runs the servos as an
-explicit PD torque ``tau = kp (q_des - q) - kd qdot``, clipped to ``±tau_max``, applied on every
-substep (the default motors are disabled; a torque command lasts one ``stepSimulation``).
+on every call; there is no global client. It builds the walls from ``Terrain.boxes`` (a toe radius
+behind the contact regions, :mod:`climb_env.sim.walls`), loads the URDF generated from the
+robot's :class:`~planner.HexapodParams`, and runs the servos as an explicit PD torque
+``tau = kp (q_des - q) - kd qdot``, clipped to ``±tau_max``, applied on every substep (the default
+motors are disabled; a torque command lasts one ``stepSimulation``). Why these choices: see
+docs/ARCHITECTURE.md, Simulation.
 
-Frames and units follow DESIGN §3: world z up, SI units. Arrays per leg have shape (6, ...) in
-the leg order ``LF, LM, LB, RF, RM, RB``; joint arrays are (6, 3) (coxa, femur, tibia). Contact
-forces are the forces the wall exerts **on** each toe, in the world frame. Toe positions are the
-centres of the toe spheres, which are the planner's toe points: the planner puts a toe's point on
-a contact region, so every simulated box carrying regions sits ``toe_radius`` further out (along
-its regions' normal) than the terrain's box (:func:`wall_offsets`). A toe whose centre is on a
-region then touches the wall, and planned toe positions are exactly simulated sphere centres.
+Frames and units: world z up, SI units (docs/ARCHITECTURE.md, Frames). Arrays per leg have shape
+(6, ...) in the leg order ``LF, LM, LB, RF, RM, RB``; joint arrays are (6, 3) (coxa, femur,
+tibia). Contact forces are the forces the wall exerts **on** each toe, in the world frame. Toe
+positions are the centres of the toe spheres, which are the planner's toe points: planned toe
+positions are exactly simulated sphere centres.
 
 Friction: PyBullet multiplies the two bodies' lateral friction coefficients, so the toes get
 :data:`TOE_FRICTION` and each wall box ``mu / TOE_FRICTION``, where ``mu`` is the friction of the
@@ -25,19 +25,21 @@ import itertools
 import math
 import os
 import tempfile
-import warnings
-from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
 
+from climb_env.errors import InvalidValueError
+from climb_env.sim.readout import BodyState, Readout, ToeContacts
 from climb_env.sim.urdf import hexapod_urdf, joint_names, toe_link_names
-from planner import N_LEGS, Box, HexapodParams, Terrain, checked_array
+from climb_env.sim.walls import wall_friction, wall_offsets
+from planner import N_LEGS, HexapodParams, Terrain, checked_array
 
 TOE_FRICTION = 1.0
 """Lateral friction coefficient of the toe spheres; the walls carry ``mu / TOE_FRICTION``."""
 ROLLING_FRICTION = 0.0
-"""Rolling and spinning friction of toes and walls (DESIGN §6: at most 0.005). Zero: the toe is
+"""Rolling and spinning friction of toes and walls (at most 0.005; see docs/ARCHITECTURE.md,
+Simulation). Zero: the toe is
 welded to the tibia, so it cannot roll, and any non-zero value adds rolling and spinning
 constraints to every contact, which made ``stepSimulation`` 2.7x slower here."""
 LEG_FRICTION = 0.5
@@ -45,87 +47,13 @@ LEG_FRICTION = 0.5
 N_JOINTS = 3 * N_LEGS
 
 
-@dataclass(frozen=True)
-class BodyState:
-    """Pose and velocity of the body (the base link, whose origin is the body frame's).
-
-    Attributes:
-        position: body origin in the world frame, (3,) [m].
-        orientation: quaternion body->world, (x, y, z, w), (4,).
-        rotation_body_to_world: the same as a rotation matrix, (3, 3).
-        linear_velocity: velocity of the body origin in the world frame, (3,) [m/s].
-        angular_velocity: angular velocity in the world frame, (3,) [rad/s].
-    """
-
-    position: np.ndarray
-    orientation: np.ndarray
-    rotation_body_to_world: np.ndarray
-    linear_velocity: np.ndarray
-    angular_velocity: np.ndarray
-
-
-@dataclass(frozen=True)
-class ToeContacts:
-    """Contact forces the walls exert on the toes, summed per toe link, in the world frame.
-
-    Read from the last substep's contact solve.
-
-    Attributes:
-        normal: normal force on each toe, (6, 3) [N]; along the wall's inward normal.
-        friction: friction force on each toe, (6, 3) [N]; in the wall's plane.
-        in_contact: whether each toe touches a wall, (6,) bool.
-        points: contact point on the wall, weighted by normal force, (6, 3) [m]; NaN without contact.
-        other_links: number of contact points between a wall and a non-toe link (leg or body).
-    """
-
-    normal: np.ndarray
-    friction: np.ndarray
-    in_contact: np.ndarray
-    points: np.ndarray
-    other_links: int
-
-    @property
-    def forces(self) -> np.ndarray:
-        """Total contact force on each toe, normal + friction, (6, 3) [N]."""
-        return self.normal + self.friction
-
-    @property
-    def normal_magnitude(self) -> np.ndarray:
-        """Magnitude of each toe's normal force, (6,) [N]."""
-        return np.linalg.norm(self.normal, axis=1)
-
-
-@dataclass(frozen=True)
-class Readout:
-    """Everything :meth:`ClimbSim.readout` measures after a control step.
-
-    Attributes:
-        body: pose and velocity of the body.
-        joint_angles: (6, 3) [rad].
-        joint_velocities: (6, 3) [rad/s].
-        toe_positions: centres of the toe spheres in the world frame, (6, 3) [m].
-        contacts: the walls' forces on the toes during the last substep.
-        peak_torque: largest |torque| of any servo over the last control step's substeps [N m].
-        finite: whether the body position and angular velocity, the joint states, the toe
-            positions and the contact forces are all finite (a blow-up shows in every one of them).
-    """
-
-    body: BodyState
-    joint_angles: np.ndarray
-    joint_velocities: np.ndarray
-    toe_positions: np.ndarray
-    contacts: ToeContacts
-    peak_torque: float
-    finite: bool
-
-
 def _joint_array(value, name: str) -> np.ndarray:
     """``value`` as a new (6, 3) float array, checked for shape and finiteness."""
     array = np.array(value, dtype=float)
     if array.shape != (N_LEGS, 3):
-        raise ValueError(f"{name} must have shape (6, 3) (legs LF..RB x coxa/femur/tibia), got {array.shape}")
+        raise InvalidValueError(name, array.shape, "have shape (6, 3) (legs LF..RB x coxa/femur/tibia)")
     if not math.isfinite(np.add.reduce(array, axis=None)):  # one sum: cheaper than isfinite on every entry
-        raise ValueError(f"{name} contains NaN or inf: {array.tolist()}")
+        raise InvalidValueError(name, array.tolist(), "be finite (it contains NaN or inf)")
     return array
 
 
@@ -134,7 +62,7 @@ def _body_state(data: np.ndarray) -> BodyState:
     return BodyState(data[0:3], data[3:7], data[13:22].reshape(3, 3), data[7:10], data[10:13])
 
 
-def _quaternion_from_matrix(rotation: np.ndarray) -> tuple[float, float, float, float]:
+def quaternion_from_matrix(rotation: np.ndarray) -> tuple[float, float, float, float]:
     """Quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
     m = rotation
     trace = np.trace(m)
@@ -154,54 +82,13 @@ def _quaternion_from_matrix(rotation: np.ndarray) -> tuple[float, float, float, 
     return tuple(q / np.linalg.norm(q))
 
 
-def _box_holds(box: Box, point: np.ndarray, tol: float = 1e-6) -> bool:
-    local = box.rotation().T @ (point - box.center)
-    return bool(np.all(np.abs(local) <= box.half_extents + tol))
-
-
-def wall_friction(terrain: Terrain) -> list[float]:
-    """The friction coefficient ``mu`` of each of ``terrain.boxes``, from the regions lying on it.
-
-    A box carrying no region (an obstacle's side, say) gets the terrain's smallest ``mu``; a box
-    carrying regions of different ``mu`` gets the smallest of them, with a warning (PyBullet has
-    one friction coefficient per body).
-    """
-    smallest = min(r.mu for r in terrain.regions)
-    result = []
-    for box in terrain.boxes:
-        mus = {r.mu for r in terrain.regions if all(_box_holds(box, v) for v in r.vertices)}
-        if len(mus) > 1:
-            warnings.warn(f"box {box.name!r} carries regions of different friction {sorted(mus)}; the "
-                          "simulator uses the smallest: split the box to give each region its own",
-                          stacklevel=2)
-        result.append(min(mus) if mus else smallest)
-    return result
-
-
-def wall_offsets(terrain: Terrain, distance: float) -> list[np.ndarray]:
-    """Displacement of each of ``terrain.boxes`` that moves its contact faces ``distance`` [m] outward.
-
-    A box carrying regions moves by ``-distance`` along their (mean) inward normal, away from the
-    robot; a box carrying none (an obstacle between the walls) stays. Returns (3,) vectors [m].
-    """
-    result = []
-    for box in terrain.boxes:
-        normals = [r.normal for r in terrain.regions if all(_box_holds(box, v) for v in r.vertices)]
-        if not normals:
-            result.append(np.zeros(3))
-            continue
-        mean = np.mean(normals, axis=0)
-        result.append(-distance * mean / np.linalg.norm(mean))
-    return result
-
-
 class ClimbSim:
     """The hexapod and the walls of one terrain in one PyBullet client.
 
     Args:
         terrain: the walls; one static box per ``terrain.boxes``.
         params: the robot (default :class:`HexapodParams`); the URDF is generated from it.
-        time_step: physics substep [s]; DESIGN §6: 1/240 s works, 1/120 s falls.
+        time_step: physics substep [s]; 1/240 s works, 1/120 s falls (docs/ARCHITECTURE.md, Simulation).
         substeps: physics substeps per control step (:meth:`step`).
         gui: open a PyBullet GUI window instead of a headless DIRECT client (one per process).
 
@@ -212,9 +99,9 @@ class ClimbSim:
     def __init__(self, terrain: Terrain, params: HexapodParams | None = None, *,
                  time_step: float = 1.0 / 240.0, substeps: int = 8, gui: bool = False) -> None:
         if not (np.isfinite(time_step) and time_step > 0):
-            raise ValueError(f"time_step must be a positive number of seconds, got {time_step}")
+            raise InvalidValueError("time_step", time_step, "be a positive number of seconds")
         if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps}")
+            raise InvalidValueError("substeps", substeps, "be a positive integer")
         self.params = params if params is not None else HexapodParams()
         self.time_step = float(time_step)
         self.substeps = int(substeps)
@@ -289,14 +176,15 @@ class ClimbSim:
         if not isinstance(terrain, Terrain):
             raise TypeError(f"terrain must be a planner.terrain.Terrain, got {type(terrain).__name__}")
         if not terrain.boxes:
-            raise ValueError(f"terrain {terrain.name!r} has no boxes: the simulator has nothing to "
-                             "build walls from; add a Box behind each contact region")
+            raise InvalidValueError("terrain.boxes", (), "not be empty", message=(
+                f"terrain {terrain.name!r} has no boxes: the simulator has nothing to build walls from; "
+                "add a Box behind each contact region"))
         c = self._client
         for body in self._walls:
             pb.removeBody(body, physicsClientId=c)
         self._walls = []
         if not np.isfinite(widen):
-            raise ValueError(f"widen must be a finite distance [m], got {widen}")
+            raise InvalidValueError("widen", widen, "be a finite distance [m]")
         offsets = wall_offsets(terrain, self.params.toe_radius + float(widen))
         for box, mu, offset in zip(terrain.boxes, wall_friction(terrain), offsets, strict=True):
             half = box.half_extents.tolist()
@@ -320,7 +208,7 @@ class ClimbSim:
     def set_wall_friction(self, mu: float) -> None:
         """Give every wall the friction coefficient ``mu`` with the toes (e.g. to randomise it)."""
         if not (np.isfinite(mu) and mu > 0):
-            raise ValueError(f"mu must be positive, got {mu}")
+            raise InvalidValueError("mu", mu, "be a positive friction coefficient")
         for body in self._walls:
             pb.changeDynamics(body, -1, lateralFriction=mu / TOE_FRICTION, physicsClientId=self._client)
 
@@ -329,7 +217,8 @@ class ClimbSim:
     def set_gains(self, kp=None, kd=None) -> None:
         """Servo gains: ``kp`` [N m/rad] and ``kd`` [N m s/rad], scalars, (3,) per joint kind or (6, 3).
 
-        DESIGN §6: kd >= 1.5 oscillates at 1/240 s. The planner's stiffness model assumes ``kp`` equals
+        Without the rotor inertia kd >= 1.5 oscillated at 1/240 s (docs/ARCHITECTURE.md, Simulation).
+        The planner's stiffness model assumes ``kp`` equals
         ``params.joint_stiffness``; change one without the other only on purpose (randomisation).
         """
         for value, name in ((kp, "kp"), (kd, "kd")):
@@ -337,7 +226,7 @@ class ClimbSim:
                 continue
             array = np.broadcast_to(np.asarray(value, dtype=float), (N_LEGS, 3)).reshape(N_JOINTS).copy()
             if not np.all(np.isfinite(array)) or np.any(array < 0):
-                raise ValueError(f"{name} must be finite and non-negative, got {value}")
+                raise InvalidValueError(name, value, "be finite and non-negative")
             setattr(self, f"_{name}", array)
 
     @property
@@ -348,7 +237,7 @@ class ClimbSim:
     def set_body_mass(self, mass: float) -> None:
         """Set the body link's mass [kg] (e.g. add a payload); its inertia scales with it."""
         if not (np.isfinite(mass) and mass > 0):
-            raise ValueError(f"mass must be positive, got {mass}")
+            raise InvalidValueError("mass", mass, "be positive [kg]")
         info = pb.getDynamicsInfo(self._robot, -1, physicsClientId=self._client)
         scale = mass / info[0]
         pb.changeDynamics(self._robot, -1, mass=mass,
@@ -388,17 +277,19 @@ class ClimbSim:
         position = checked_array(body_position, (3,), "body_position")
         rotation = checked_array(rotation_body_to_world, (3, 3), "rotation_body_to_world")
         if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
-            raise ValueError("rotation_body_to_world must be a rotation matrix (orthonormal, det +1)")
+            raise InvalidValueError("rotation_body_to_world", rotation.tolist(),
+                                    "be a rotation matrix (orthonormal, det +1)")
         start = _joint_array(joint_angles, "joint_angles").reshape(N_JOINTS)
         end = start if joint_targets is None else (
             _joint_array(joint_targets, "joint_targets").reshape(N_JOINTS))
         if ramp_time < 0 or release_time < 0:
-            raise ValueError("ramp_time and release_time must be non-negative [s]")
+            raise InvalidValueError("ramp_time and release_time", (ramp_time, release_time),
+                                    "be non-negative [s]")
 
         self._remove_hold()
         pb.restoreState(self._clean_state, physicsClientId=c)
         self.sync()
-        orientation = _quaternion_from_matrix(rotation)
+        orientation = quaternion_from_matrix(rotation)
         pb.resetBasePositionAndOrientation(self._robot, position.tolist(), orientation, physicsClientId=c)
         pb.resetBaseVelocity(self._robot, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
         for joint, angle in zip(self._joint_ids, start, strict=True):
@@ -645,7 +536,7 @@ class ClimbSim:
             target, _ = pb.getBasePositionAndOrientation(self._robot, physicsClientId=self._client)
             pb.resetDebugVisualizerCamera(distance, yaw + 180.0, pitch, target, physicsClientId=self._client)
 
-    # --- lifetime ---------------------------------------------------------------------------------
+    # --- ids and lifetime -------------------------------------------------------------------------
 
     @property
     def client_id(self) -> int:
@@ -656,6 +547,16 @@ class ClimbSim:
     def robot_id(self) -> int:
         """PyBullet body id of the robot."""
         return self._robot
+
+    @property
+    def joint_ids(self) -> tuple[int, ...]:
+        """PyBullet joint indices of the 18 servos, leg-major (coxa, femur, tibia per leg)."""
+        return self._joint_ids
+
+    @property
+    def toe_link_ids(self) -> tuple[int, ...]:
+        """PyBullet link indices of the six toe spheres, in leg order."""
+        return tuple(self._toe_ids)
 
     @property
     def wall_ids(self) -> tuple[int, ...]:

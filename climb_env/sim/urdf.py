@@ -1,8 +1,8 @@
-"""The robot's URDF, generated from :class:`planner.robot.HexapodParams`.
+"""The robot's URDF, generated from :class:`planner.HexapodParams`.
 
 The simulated robot and the planned robot are the same object: every length, mass, limit and the
-hip mounting come from the dataclass, so they cannot drift apart (DESIGN §2). The kinematics match
-``planner.robot`` exactly:
+hip mounting come from the dataclass, so they cannot drift apart. The kinematics match
+``planner.Hexapod`` exactly:
 
 - ``body`` is the base link; its frame is the planner's body frame (origin at the body's centre of
   mass, x toward the right wall, y forward, z up). Its collision shape is a flat cylinder of radius

@@ -7,7 +7,7 @@ import pytest
 from climb_env.gait import PHASES, SWING_PHASES, GaitController, GaitTiming
 from climb_env.plan_store import shipped_plan
 from climb_env.sim import wall_offsets
-from planner.robot import Hexapod
+from planner import Hexapod
 
 
 @pytest.fixture(scope="module")

@@ -3,8 +3,7 @@
 import pytest
 
 from climb_env.studies.feasibility_check import run_expert
-from planner import scenarios
-from planner.climb import plan_climb, replan_forces
+from planner import plan_climb, replan_forces, scenarios
 
 
 def test_a_feasible_point_climbs_and_a_force_failure_slips_in_simulation():

@@ -4,10 +4,8 @@ import numpy as np
 import pytest
 
 from climb_env.plan_store import default_rounds, make_plan, plan_path, shipped_plan
-from planner import ForcePlanner, scenarios
-from planner.climb import ClimbPlan
-from planner.gait import gait_instants
-from planner.robot import Hexapod, HexapodParams
+from planner import ClimbPlan, ForcePlanner, Hexapod, HexapodParams, scenarios
+from planner.gait import gait_instants  # not exported by planner's __init__
 
 
 @pytest.mark.parametrize("name", sorted(scenarios.BUILT_IN))

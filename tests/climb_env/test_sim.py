@@ -5,15 +5,8 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from climb_env.sim.simulator import (
-    TOE_FRICTION,
-    ClimbSim,
-    _quaternion_from_matrix,
-    wall_friction,
-    wall_offsets,
-)
-from planner import ForcePlanner, Stance, scenarios
-from planner.robot import LEFT_LEGS, RIGHT_LEGS, Hexapod, rotation_matrix
+from climb_env.sim import TOE_FRICTION, ClimbSim, quaternion_from_matrix, wall_friction, wall_offsets
+from planner import LEFT_LEGS, RIGHT_LEGS, ForcePlanner, Hexapod, Stance, rotation_matrix, scenarios
 
 NORMAL_FORCE = 50.0
 """Preload of each toe against its wall in the hand-made equilibrium [N]."""
@@ -95,7 +88,7 @@ def test_contact_normals_push_the_robot_off_each_wall(held):
 
 
 def test_contact_forces_carry_the_weight(held, hexapod):
-    """With the robot at rest, the walls' forces on the toes add up to +m g (DESIGN §3)."""
+    """With the robot at rest, the walls' forces on the toes add up to +m g (docs/ARCHITECTURE.md, Frames)."""
     total = held["contacts"].forces.sum(axis=0)
     weight = hexapod.params.weight
     assert total[2] == pytest.approx(weight, rel=0.03)
@@ -165,7 +158,7 @@ def test_friction_coefficients_multiply_to_the_region_mu(hexapod):
     terrain = scenarios.parallel(mu=0.6)
     assert wall_friction(terrain) == [0.6, 0.6]
     with ClimbSim(terrain, hexapod.params) as sim:
-        toe = pb.getDynamicsInfo(sim.robot_id, sim._toe_ids[0], physicsClientId=sim.client_id)
+        toe = pb.getDynamicsInfo(sim.robot_id, sim.toe_link_ids[0], physicsClientId=sim.client_id)
         for wall in sim.wall_ids:
             info = pb.getDynamicsInfo(wall, -1, physicsClientId=sim.client_id)
             assert info[1] * toe[1] == pytest.approx(0.6)
@@ -276,7 +269,7 @@ def test_every_scenario_builds_one_wall_per_box_with_its_regions_friction(name, 
     terrain = scenarios.by_name(name).with_mu(0.7)
     with ClimbSim(terrain, hexapod.params) as sim:
         assert len(sim.wall_ids) == len(terrain.boxes)
-        toe = pb.getDynamicsInfo(sim.robot_id, sim._toe_ids[0], physicsClientId=sim.client_id)[1]
+        toe = pb.getDynamicsInfo(sim.robot_id, sim.toe_link_ids[0], physicsClientId=sim.client_id)[1]
         offsets = wall_offsets(terrain, hexapod.params.toe_radius)
         for wall, box, offset in zip(sim.wall_ids, terrain.boxes, offsets, strict=True):
             assert pb.getDynamicsInfo(wall, -1, physicsClientId=sim.client_id)[1] * toe == pytest.approx(0.7)
@@ -289,7 +282,7 @@ def test_every_scenario_builds_one_wall_per_box_with_its_regions_friction(name, 
 def test_body_orientation_round_trips_through_pybullet(rng):
     for rpy in rng.uniform(-np.pi, np.pi, size=(50, 3)) * [1.0, 0.5, 1.0]:
         rotation = rotation_matrix(rpy)
-        back = np.array(pb.getMatrixFromQuaternion(_quaternion_from_matrix(rotation))).reshape(3, 3)
+        back = np.array(pb.getMatrixFromQuaternion(quaternion_from_matrix(rotation))).reshape(3, 3)
         np.testing.assert_allclose(back, rotation, atol=1e-12)
 
 
@@ -299,7 +292,7 @@ def test_rotor_inertia_keeps_a_stretched_swinging_leg_stable():
     alternating in sign from substep to substep, to most of the limit."""
     from dataclasses import replace
 
-    from planner.robot import HexapodParams
+    from planner import HexapodParams
 
     far = scenarios.parallel(gap=3.0)            # walls out of reach: the legs swing freely
     q = np.tile([0.0, 0.23, -0.735], (6, 1))     # stretched sideways, as toward a wide gap

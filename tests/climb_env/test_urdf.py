@@ -9,7 +9,7 @@ import pybullet as pb
 import pytest
 
 from climb_env.sim import hexapod_urdf, joint_names, link_masses, toe_link_names
-from planner.robot import Hexapod, HexapodParams, rotation_matrix
+from planner import Hexapod, HexapodParams, rotation_matrix
 
 
 @pytest.fixture
