@@ -72,7 +72,7 @@ def simulate_against_plan(env, seed: int = 0) -> dict:
         _, _, terminated, truncated, info = env.step(env.expert_action())
         done = terminated or truncated
         command = env._command
-        segment = controller.segments[controller._segment_of_step[command.step]]
+        segment = controller.segment_at(command.step)
         first = controller.instant_start(command.instant)
         last = max(s.start + s.steps for s in controller.segments if s.instant == command.instant
                    and s.phase != "settle")

@@ -8,8 +8,7 @@ from climb_env.env.two_wall_climb import (
     TANGENT_FORCE_MAX,
     Randomization,
     TwoWallClimbEnv,
-    executed_plan,
 )
 
 __all__ = ["EXPERT_MIN_NORMAL_FORCE", "NORMAL_FORCE_RANGE", "OBS_SIZE", "SLIP_LOAD", "TANGENT_FORCE_MAX",
-           "Randomization", "TwoWallClimbEnv", "executed_plan"]
+           "Randomization", "TwoWallClimbEnv"]

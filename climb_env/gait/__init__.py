@@ -1,5 +1,8 @@
-"""The gait executor: a plan's schedule of control steps and the servo targets at each."""
+"""The gait executor: a plan's schedule of control steps, the servo targets at each of them, and the
+footholds as executed."""
 
 from climb_env.gait.controller import PHASES, SWING_PHASES, Command, GaitController, GaitTiming, Segment
+from climb_env.gait.footholds import FOOTHOLD_MARGIN, executed_plan
 
-__all__ = ["PHASES", "SWING_PHASES", "Command", "GaitController", "GaitTiming", "Segment"]
+__all__ = ["FOOTHOLD_MARGIN", "PHASES", "SWING_PHASES", "Command", "GaitController", "GaitTiming", "Segment",
+           "executed_plan"]

@@ -12,8 +12,8 @@ fills in the motion between them, on a fixed schedule of control steps:
   toes held;
 * ``settle`` holds the last pose for a moment at the end.
 
-Commanded contact forces become servo targets through the stiffness model (DESIGN §4, the
-paper's δ_wall commands): ``q_des = IK(toe - com) - k^-1 J^T f``, with the planned toe, the
+Commanded contact forces become servo targets through the stiffness model (the paper's δ_wall
+commands; see docs/ARCHITECTURE.md, Model): ``q_des = IK(toe - com) - k^-1 J^T f``, with the planned toe, the
 *planned* body pose at that step (so the legs' stiffness pulls the body back to the plan) and
 ``f`` the force the wall should exert on the toe. The stance legs' forces come from outside (the
 environment's action). The blends matter: with soft legs pressing on rigid walls, an unbalanced
@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from climb_env.errors import InvalidValueError
 from planner import N_LEGS, ClimbPlan, Hexapod, UnreachableError, contact_frames, rotation_matrix
 
 PHASES = ("unload", "retract", "move", "approach", "preload", "push", "settle")
@@ -65,7 +66,7 @@ class GaitTiming:
         for name in ("unload", "retract", "move", "approach", "preload", "push", "settle", "clearance"):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"GaitTiming.{name} must be positive, got {value}")
+                raise InvalidValueError(f"GaitTiming.{name}", value, "be positive ([s], clearance [m])")
 
 
 @dataclass(frozen=True)
@@ -134,10 +135,10 @@ class GaitController:
     def __init__(self, plan: ClimbPlan, hexapod: Hexapod, control_dt: float,
                  timing: GaitTiming | None = None) -> None:
         if plan.n_instants == 0:
-            raise ValueError(f"the plan has no gait instants to execute (status {plan.status}: "
-                             f"{plan.reason})")
+            raise InvalidValueError("plan", plan.status, "have gait instants to execute", message=(
+                f"the plan has no gait instants to execute (status {plan.status}: {plan.reason})"))
         if not np.isfinite(control_dt) or control_dt <= 0:
-            raise ValueError(f"control_dt must be positive [s], got {control_dt}")
+            raise InvalidValueError("control_dt", control_dt, "be positive [s]")
         self.plan = plan
         self.hexapod = hexapod
         self.control_dt = float(control_dt)
@@ -168,6 +169,10 @@ class GaitController:
         segments.append(Segment(self.plan.n_instants - 1, "settle", start, self._steps(t.settle)))
         return segments
 
+    def segment_at(self, step: int) -> Segment:
+        """The phase of the schedule that control step ``step`` (0 <= step < n_steps) belongs to."""
+        return self.segments[self._segment_of_step[step]]
+
     def instant_start(self, instant: int) -> int:
         """The first control step of ``instant``."""
         return next(s.start for s in self.segments if s.instant == instant)
@@ -179,6 +184,12 @@ class GaitController:
         first blend starts from them)."""
         self._last_forces = np.array(forces, dtype=float).reshape(N_LEGS, 3)
         self._blend_from, self._blend_segment = self._last_forces.copy(), None
+
+    @property
+    def last_forces(self) -> np.ndarray:
+        """The forces the last :meth:`joint_targets` realised (after the blend; zero at lifted
+        legs), or those given to :meth:`reset`, (6, 3) [N, wall on toe, world frame]."""
+        return self._last_forces.copy()
 
     def command(self, step: int) -> Command:
         """The planned pose and phase at control step ``step`` (0 <= step < n_steps)."""
@@ -194,7 +205,7 @@ class GaitController:
         if not 0 <= step < self.n_steps:
             raise ValueError(f"step {step} is outside the schedule [0, {self.n_steps})")
         plan = self.plan
-        segment = self.segments[self._segment_of_step[step]]
+        segment = self.segment_at(step)
         k, phase = segment.instant, segment.phase
         fraction = (step - segment.start + 1) / segment.steps
         s = _smooth(fraction)
@@ -261,7 +272,7 @@ class GaitController:
         command = self.command(step)
         forces = np.where(command.in_stance[:, None], np.asarray(forces, dtype=float), 0.0)  # a new array
         if command.phase in ("unload", "preload"):
-            segment = self.segments[self._segment_of_step[step]]
+            segment = self.segment_at(step)
             if step == segment.start or self._blend_segment is not segment:
                 self._blend_from, self._blend_segment = self._last_forces.copy(), segment
             s = _smooth(command.phase_fraction)

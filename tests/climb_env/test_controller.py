@@ -91,8 +91,8 @@ def test_unload_blends_the_swing_leg_to_zero_and_keeps_the_sum(controller):
     sums = []
     for step in range(unload.start, unload.start + unload.steps):
         controller.joint_targets(step, after)
-        sums.append(controller._last_forces.sum(axis=0))
-    np.testing.assert_allclose(controller._last_forces, after, atol=1e-12)  # swing leg at zero
+        sums.append(controller.last_forces.sum(axis=0))
+    np.testing.assert_allclose(controller.last_forces, after, atol=1e-12)  # swing leg at zero
     # A blend of two sets is between their sums at every step (balanced sets stay balanced).
     low, high = np.minimum(before.sum(0), after.sum(0)), np.maximum(before.sum(0), after.sum(0))
     assert all(np.all(s >= low - 1e-9) and np.all(s <= high + 1e-9) for s in sums)
