@@ -75,9 +75,7 @@ def first_rounds(plan: ClimbPlan, rounds: int) -> ClimbPlan:
 
 def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
     """One environment as ``config`` says (``import climb_env`` registers it)."""
-    import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
-    from climb_env.plan_store import shipped_plan
-    from climb_env.safety_filter import SafetyFilter
+    from climb_env import SafetyFilter, shipped_plan  # importing climb_env registers TwoWallClimb-v0
 
     kwargs = {"scenario": config.scenario, "mu": config.mu, "randomize": config.randomize,
               "render_mode": render_mode}

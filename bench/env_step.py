@@ -125,7 +125,7 @@ def main() -> None:
 
 def bench_env(n_steps: int, substeps: int) -> None:
     """Part 2 of the module docstring."""
-    from climb_env.env import TwoWallClimbEnv
+    from climb_env import TwoWallClimbEnv
 
     bare_time = [0.0]
     original = pb.stepSimulation

@@ -18,8 +18,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
-from climb_env.safety_filter import SafetyFilter
+from climb_env import SafetyFilter  # importing climb_env registers TwoWallClimb-v0
 
 
 def run(scenario: str, steps: int, noise: float | None, seed: int = 0) -> dict:

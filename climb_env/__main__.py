@@ -62,8 +62,6 @@ def simulate_against_plan(env, seed: int = 0) -> dict:
     """Play the expert and record, per control step, each leg's largest |servo torque| [N m],
     mu_c of the loaded stance toes (NaN otherwise) and measured normal force [N], with the step's
     instant and its position on the plan's instant axis (instant k spans k - 0.5 .. k + 0.5)."""
-    from climb_env.env import SLIP_LOAD
-
     env.reset(seed=seed)
     controller = env.controller
     rows = {"time_index": [], "tau_c": [], "mu_c": [], "normal": [], "instant": [], "phase": []}
@@ -71,7 +69,7 @@ def simulate_against_plan(env, seed: int = 0) -> dict:
     while not done:
         _, _, terminated, truncated, info = env.step(env.expert_action())
         done = terminated or truncated
-        command = env._command
+        command = env.command
         segment = controller.segment_at(command.step)
         first = controller.instant_start(command.instant)
         last = max(s.start + s.steps for s in controller.segments if s.instant == command.instant
@@ -80,7 +78,7 @@ def simulate_against_plan(env, seed: int = 0) -> dict:
             continue
         contacts = env.sim.toe_contacts()
         normal = contacts.normal_magnitude
-        loaded = command.in_stance & (normal >= SLIP_LOAD)
+        loaded = command.in_stance & (normal >= env.settings.slip_load)
         mu_c = np.full(6, np.nan)
         mu_c[loaded] = np.linalg.norm(contacts.friction[loaded], axis=1) / normal[loaded]
         rows["time_index"].append(command.instant - 0.5 + (command.step - first + 1) / (last - first))

@@ -26,11 +26,11 @@ Keys added to ``info`` at every step:
 ====================== =====================================================================
 
 The safe forces must also fit the action's force range, so the projection includes it as a box
-on each toe's force (:data:`climb_env.env.NORMAL_FORCE_RANGE`, :data:`climb_env.env.TANGENT_FORCE_MAX`):
-the result is the nearest safe action, never a safe force set clipped afterwards (which would no
-longer balance the load). A lifted leg's action entries are ignored by the environment; the
-filter leaves them as proposed. The stance is the one ``measured_stance()`` reports, with the
-stance mask the action will be applied with.
+on each toe's force (the environment's :class:`~climb_env.env.ActionMapping`, from its settings
+``normal_force_range`` and ``tangent_force_max``): the result is the nearest safe action, never a
+safe force set clipped afterwards (which would no longer balance the load). A lifted leg's action
+entries are ignored by the environment; the filter leaves them as proposed. The stance is the one
+``measured_stance()`` reports, with the stance mask the action will be applied with.
 """
 
 from __future__ import annotations
@@ -42,9 +42,10 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from climb_env.env import NORMAL_FORCE_RANGE, TANGENT_FORCE_MAX
-from planner.force import DEFAULT_S_MU
-from planner.projection import DEFAULT_MIN_NORMAL_FORCE, ForceProjector, ProjectionResult
+from climb_env.errors import InvalidActionError, InvalidValueError
+from planner import ForceProjector, ProjectionResult
+from planner.force import DEFAULT_S_MU  # not exported by planner's __init__
+from planner.projection import DEFAULT_MIN_NORMAL_FORCE  # not exported by planner's __init__
 
 logger = logging.getLogger(__name__)
 
@@ -53,8 +54,8 @@ class SafetyFilter(gym.ActionWrapper):
 
     Args:
         env: the environment (or a wrapper around it); its ``unwrapped`` must provide
-            ``measured_stance()``, ``action_to_forces(action)``, ``forces_to_action(forces)`` and
-            ``hexapod``.
+            ``measured_stance()``, ``action_to_forces(action)``, ``forces_to_action(forces)``,
+            ``action_mapping`` and ``hexapod``.
         s_mu: friction safety factor the cone is shrunk by (>= 1; the paper uses 1.8).
         s_tau: torque safety factor, joint torques within ``tau_max / s_tau`` (>= 1).
         min_normal_force: least normal force at each stance toe [N] (>= 0).
@@ -66,16 +67,19 @@ class SafetyFilter(gym.ActionWrapper):
         for name, value, low in (("s_mu", s_mu, 1.0), ("s_tau", s_tau, 1.0),
                                  ("min_normal_force", min_normal_force, 0.0)):
             if not np.isfinite(value) or value < low:
-                raise ValueError(f"SafetyFilter: {name} must be a number >= {low}, got {value}")
+                raise InvalidValueError(f"SafetyFilter {name}", value, f"be a number >= {low}")
         base = env.unwrapped
-        for method in ("measured_stance", "action_to_forces", "forces_to_action", "hexapod"):
+        for method in ("measured_stance", "action_to_forces", "forces_to_action", "action_mapping",
+                       "hexapod"):
             if not hasattr(base, method):
                 raise TypeError(f"SafetyFilter needs a TwoWallClimb environment; {type(base).__name__} "
                                 f"has no '{method}'")
         self.s_mu = float(s_mu)
         self.s_tau = float(s_tau)
         self.min_normal_force = float(min_normal_force)
-        self._min_normal = max(self.min_normal_force, NORMAL_FORCE_RANGE[0])
+        mapping = base.action_mapping
+        self._min_normal = max(self.min_normal_force, mapping.normal_force_range[0])
+        self._max_normal, self._max_tangent = mapping.normal_force_range[1], mapping.tangent_force_max
         self.projector = ForceProjector(base.hexapod)
         self._report: dict[str, Any] = {}
         self._low = self.action_space.low
@@ -84,24 +88,27 @@ class SafetyFilter(gym.ActionWrapper):
     def action(self, action) -> np.ndarray:
         """The safe action closest to ``action`` (18,) at the current measured stance.
 
-        Raises ``ValueError`` only for a malformed action (wrong shape, NaN); any failure of the
+        Raises :class:`~climb_env.errors.InvalidActionError` (a ``ValueError``) only for a
+        malformed action (wrong shape, NaN); any failure of the
         stance readout or the solver passes the action through and is reported in ``info``.
         """
         start = time.perf_counter()
         proposed = np.asarray(action, dtype=np.float32)
         if proposed.shape != self.action_space.shape:
-            raise ValueError(f"SafetyFilter: action must have shape {self.action_space.shape}, "
-                             f"got {proposed.shape}")
-        if not np.isfinite(proposed).all():
-            raise ValueError("SafetyFilter: the proposed action contains NaN or inf; the filter "
-                             "projects forces, it cannot repair a broken policy output")
+            raise InvalidActionError(f"SafetyFilter: action must have shape {self.action_space.shape}, "
+                                     f"got {proposed.shape}", proposed.shape)
+        finite = np.isfinite(proposed)
+        if not finite.all():
+            raise InvalidActionError("SafetyFilter: the proposed action contains NaN or inf; the filter "
+                                     "projects forces, it cannot repair a broken policy output",
+                                     proposed.shape, tuple(np.flatnonzero(~finite).tolist()))
         proposed = np.clip(proposed, self._low, self._high)
         base = self.env.unwrapped
         try:
             stance = base.measured_stance()
             forces = np.asarray(base.action_to_forces(proposed), dtype=float)
             result = self.projector.project(stance, forces, self.s_mu, self.s_tau, self._min_normal,
-                                            NORMAL_FORCE_RANGE[1], TANGENT_FORCE_MAX)
+                                            self._max_normal, self._max_tangent)
             safe, applied, clipped = self._to_action(result, proposed, stance.in_stance)
         except Exception as error:  # noqa: BLE001 -- the filter must not end an episode
             reason = f"the filter passed the action through: {type(error).__name__}: {error}"

@@ -1,15 +1,14 @@
 """``TwoWallClimb-v0``: the hexapod braced between two walls in PyBullet, climbing a planned gait.
 
-The environment executes a :class:`~planner.climb.ClimbPlan` with a :class:`GaitController` on a
-fixed schedule; the agent chooses the **contact forces** the stance toes should exert, which the
-controller turns into servo targets through the stiffness model. The planner's own choice is
-:meth:`TwoWallClimbEnv.expert_action`.
+The environment executes a :class:`~planner.ClimbPlan` with a :class:`~climb_env.gait.GaitController`
+on a fixed schedule; the agent chooses the **contact forces** the stance toes should exert, which
+the controller turns into servo targets through the stiffness model. The planner's own choice is
+:meth:`TwoWallClimbEnv.expert_action`. Every weight, threshold and range is a field of
+:class:`~climb_env.env.EnvSettings` and a keyword of the constructor.
 
-Action, Box(-1, 1, (18,), float32): the desired force of the wall on each toe in its contact frame
-(normal, t1 horizontal, t2 up; :func:`planner.stance.contact_frames`), leg-major (leg i: entries
-3i..3i+2, legs LF, LM, LB, RF, RM, RB). The normal entry a maps linearly onto
-:data:`NORMAL_FORCE_RANGE` (a = -1: no push, a = 1: the largest), each tangential entry onto
-``a * TANGENT_FORCE_MAX``. A lifted leg's entries are ignored.
+Action, Box(-1, 1, (18,), float32): the desired force of the wall on each toe in its contact frame,
+leg-major, mapped onto ``normal_force_range`` and ``± tangent_force_max``
+(:mod:`climb_env.env.actions`). A lifted leg's entries are ignored.
 
 Observation, Box(float32, (86,)), in this order:
 
@@ -29,128 +28,58 @@ Observation, Box(float32, (86,)), in this order:
  79     7    phase one-hot: unload, retract, move, approach, preload, push, settle
 ====  =====  =================================================================================
 
-Reward per step: ``reward_progress`` (``PROGRESS_REWARD`` times the advance of the measured body
-along the plan's COM path, as a fraction of it) plus the penalties ``reward_slip`` (slip of the
-loaded stance toes), ``reward_torque`` (servo torques above ``TORQUE_SOFT_LIMIT`` of the limit) and
-``reward_effort`` (squared action); each term is in ``info``. ``info["cost"]`` is 1.0 on a step
-with a safety violation (a loaded stance toe slipping more than ``SLIP_COST`` this step, a servo at
-its torque limit, or measured S_mu < 1 over the loaded stance toes), else 0.0. The episode
-terminates when the robot falls (body ``MAX_DROP`` below plan, tilted more than ``MAX_TILT``, a
-loaded stance toe slipped more than ``MAX_SLIP`` since it was loaded, or a non-finite physics
-state) with ``info["termination_reason"]``, or when
-the plan is complete (``info["is_success"] = True``).
+Reward per step (:mod:`climb_env.env.rewards`): ``reward_progress`` (``progress_reward`` times the
+advance of the measured body along the plan's COM path, as a fraction of it) plus the penalties
+``reward_slip`` (motion of the loaded stance toes, ``slip_penalty``), ``reward_torque`` (servo
+torques above ``torque_soft_limit`` of the limit, ``torque_penalty``) and ``reward_effort`` (squared
+action, ``effort_penalty``); each term is in ``info``. ``info["cost"]`` is 1.0 on a step with a
+safety violation (a loaded stance toe moving more than ``slip_cost`` this step, a servo at its
+torque limit, or measured S_mu < 1 over the loaded stance toes), else 0.0. The episode terminates
+when the robot falls (body ``max_drop`` below plan, tilted more than ``max_tilt``, a loaded stance
+toe slid more than ``max_slip`` since it was loaded, no servo targets, or a non-finite physics
+state) with ``info["termination_reason"]``, or when the plan is complete
+(``info["is_success"] = True``).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
-import operator
 import warnings
-from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from climb_env.gait import PHASES, GaitController, GaitTiming, executed_plan
+from climb_env.env.actions import ACTION_SIZE, ActionMapping
+from climb_env.env.rewards import (
+    ComPath,
+    effort_term,
+    loaded_legs,
+    measured_safety_factors,
+    progress_term,
+    slip_term,
+    step_cost,
+    termination_reason,
+    tilt_angle,
+    torque_excess,
+    torque_term,
+)
+from climb_env.env.settings import EnvSettings
+from climb_env.env.slip import SlipTracker
+from climb_env.errors import InvalidValueError
+from climb_env.gait import PHASES, Command, GaitController, executed_plan
 from climb_env.plan_store import make_plan, shipped_plan
-from climb_env.sim import ClimbSim
+from climb_env.sim import ClimbSim, Readout
 from planner import N_LEGS, ClimbPlan, ForcePlanner, Hexapod, Stance, Terrain, UnreachableError
 
-NORMAL_FORCE_RANGE = (0.0, 160.0)
-"""Normal force an action entry of -1 and +1 asks for [N]. The plans mostly stay below ≈ 120 N, but
-the force planner's optimum at the first push of a round reaches 160-190 N, and its re-solve at a
-measured six-leg stance up to ≈ 260 N; the expert is bounded to this range (see
-:meth:`TwoWallClimbEnv.expert_action`)."""
-TANGENT_FORCE_MAX = 80.0
-"""Tangential force an action entry of ±1 asks for, per tangent [N]."""
-PROGRESS_REWARD = 10.0
-"""Reward for moving the body along the whole planned COM path."""
-SLIP_PENALTY = 100.0
-"""Penalty per metre of stance toe slip in a step (summed over the toes) [1/m]."""
-TORQUE_SOFT_LIMIT = 0.8
-"""Fraction of tau_max above which servo torque is penalised."""
-TORQUE_PENALTY = 1.0
-"""Penalty per joint and unit of |tau| / tau_max above the soft limit."""
-EFFORT_PENALTY = 1e-3
-"""Penalty per unit of squared action at the stance legs."""
-SLIP_COST = 1e-3
-"""A stance toe moving more than this in one step counts as a slip violation [m]."""
-MAX_DROP = 0.15
-"""The episode ends when the body is this far below its planned height [m]."""
-MAX_TILT = math.radians(30.0)
-"""... or tilted this much from its planned orientation [rad] ..."""
-MAX_SLIP = 0.03
-"""... or a stance toe has slid this far since it was placed [m]."""
-EXPERT_MIN_NORMAL_FORCE = 0.0
-"""Least normal force the expert asks of a stance toe [N] (the planner's f_min). The optimum often
-leaves a stance toe unloaded; raising this to 5-10 N made the steps climb fail (more torque, more
-slip elsewhere), so the expert keeps the paper's f_min = 0."""
-SLIP_LOAD = 5.0
-"""Slip is measured on stance toes pressing with at least this normal force [N]: an unloaded toe
-carries nothing, and it slides with the smallest motion of the body (up to ≈ 15 mm on the steps
-climb) without any effect on the robot; its anchor follows it until it is loaded again."""
 OBS_SIZE = 86
+"""Length of the observation (the table of the module docstring)."""
+REWARD_TERMS = ("reward_progress", "reward_slip", "reward_torque", "reward_effort")
+"""The ``info`` keys of the reward's terms, whose sum is the reward."""
 _PHASE_ONE_HOT = dict(zip(PHASES, np.eye(len(PHASES))))
-
-
-@dataclass(frozen=True)
-class Randomization:
-    """Ranges drawn from ``env.np_random`` at each reset (uniform); None leaves a quantity nominal.
-
-    Attributes:
-        mu: friction coefficient of every wall, (low, high).
-        payload: extra mass on the body [kg], (low, high).
-        stiffness_scale: factor on the simulated servo P gains, (low, high); the controller keeps
-            the planner's nominal gains, so this is a model error.
-        wall_gap: change of the distance between the walls [m], (low, high); the plan's toes move
-            with the walls.
-    """
-
-    mu: tuple[float, float] | None = (0.8, 1.2)
-    payload: tuple[float, float] | None = (0.0, 1.0)
-    stiffness_scale: tuple[float, float] | None = (0.9, 1.1)
-    wall_gap: tuple[float, float] | None = (-0.01, 0.01)
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if value is None:
-                continue
-            low, high = (float(v) for v in value)
-            if not (np.isfinite(low) and np.isfinite(high) and low <= high):
-                raise ValueError(f"Randomization.{f.name} must be a range (low, high), got {value}")
-            object.__setattr__(self, f.name, (low, high))
-        if self.mu is not None and self.mu[0] <= 0:
-            raise ValueError(f"Randomization.mu must stay positive, got {self.mu}")
-        if self.payload is not None and self.payload[0] < 0:
-            raise ValueError(f"Randomization.payload must be non-negative [kg], got {self.payload}")
-        if self.stiffness_scale is not None and self.stiffness_scale[0] <= 0:
-            raise ValueError(f"Randomization.stiffness_scale must be positive, got {self.stiffness_scale}")
-
-
-NOMINAL = Randomization(None, None, None, None)
 
 
 def _row_norms(rows: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", rows, rows))
-
-
-def _randomization(value) -> Randomization:
-    if value is False or value is None:
-        return NOMINAL
-    if value is True:
-        return Randomization()
-    if isinstance(value, Randomization):
-        return value
-    if isinstance(value, dict):
-        unknown = set(value) - {f.name for f in dataclasses.fields(Randomization)}
-        if unknown:
-            raise ValueError(f"randomize: unknown keys {sorted(unknown)}; use mu, payload, "
-                             "stiffness_scale, wall_gap")
-        return dataclasses.replace(NOMINAL, **value)
-    raise TypeError(f"randomize must be a bool, a dict or a Randomization, got {type(value).__name__}")
 
 
 class TwoWallClimbEnv(gym.Env):
@@ -158,33 +87,60 @@ class TwoWallClimbEnv(gym.Env):
 
     Args:
         scenario: a built-in scenario name of :mod:`planner.scenarios` (its shipped plan is used)
-            or a :class:`~planner.terrain.Terrain` (planned now, 10-60 s).
-        mu: friction coefficient of every wall, overriding the terrain's (the plan is kept).
-        control_hz: control (environment step) rate [Hz].
-        substeps: physics substeps per control step; the physics step is
-            ``1 / (control_hz * substeps)`` [s] (DESIGN §6: 1/240 s works, 1/120 s falls).
-        randomize: False, True (the default :class:`Randomization` ranges), a dict of its fields
-            or a :class:`Randomization`.
-        render_mode: None, ``"rgb_array"`` or ``"human"`` (a PyBullet GUI window).
+            or a :class:`~planner.Terrain` (planned now, 10-60 s).
         plan: an explicit plan to execute (its terrain is simulated); overrides ``scenario``.
-        timing: the gait's phase durations.
         rounds: rounds to plan for a custom terrain (default: the fewest the step bounds allow).
+        render_mode: None, ``"rgb_array"`` or ``"human"`` (a PyBullet GUI window).
+        settings: the settings to start from (default :class:`EnvSettings()`).
+        **changes: fields of :class:`EnvSettings` to change, e.g. ``mu=0.8``, ``randomize=True``,
+            ``slip_penalty=50.0``; an unknown name raises ``TypeError`` listing the valid ones.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
 
-    def __init__(self, scenario: str | Terrain = "steps", *, mu: float | None = None,
-                 control_hz: float = 30.0, substeps: int = 8, randomize=False,
-                 render_mode: str | None = None, plan: ClimbPlan | None = None,
-                 timing: GaitTiming | None = None, rounds: int | None = None) -> None:
+    def __init__(self, scenario: str | Terrain = "steps", *, plan: ClimbPlan | None = None,
+                 rounds: int | None = None, render_mode: str | None = None,
+                 settings: EnvSettings | None = None, **changes) -> None:
         if render_mode not in (None, "rgb_array", "human"):
-            raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
-        if not (np.isfinite(control_hz) and control_hz > 0):
-            raise ValueError(f"control_hz must be positive [Hz], got {control_hz}")
-        if mu is not None and not (np.isfinite(mu) and mu > 0):
-            raise ValueError(f"mu must be a positive friction coefficient, got {mu}")
+            raise InvalidValueError("render_mode", render_mode, "be None, 'rgb_array' or 'human'")
+        self.settings = settings = (settings if settings is not None else EnvSettings()).replace(**changes)
+        """The environment's settings, validated (one frozen value)."""
         self.render_mode = render_mode
-        self.randomization = _randomization(randomize)
+        self.plan = plan = self._plan(scenario, plan, rounds)
+        self.hexapod = Hexapod(plan.params)
+        self.terrain = plan.terrain if settings.mu is None else plan.terrain.with_mu(settings.mu)
+        """The walls simulated when nothing is randomised."""
+        self.force_planner = ForcePlanner(self.hexapod, s_mu=plan.s_mu_target,
+                                          normal_weight=plan.stats.get("normal_weight", 0.1),
+                                          min_s_tau=plan.stats.get("min_s_tau", 1.0),
+                                          min_normal_force=settings.expert_min_normal_force,
+                                          max_normal_force=settings.normal_force_range[1],
+                                          max_tangent_force=settings.tangent_force_max)
+        """The expert: the force planner within the action's box."""
+        self.sim = ClimbSim(self.terrain, plan.params,
+                            time_step=1.0 / (settings.control_hz * settings.substeps),
+                            substeps=settings.substeps, gui=render_mode == "human")
+        self.metadata = {**self.metadata, "render_fps": int(round(settings.control_hz))}
+        self._controllers: dict[float, GaitController] = {}
+        self.controller = self._controller(0.0)
+        """The gait executor of the current episode (its footholds follow a randomised gap)."""
+        self.action_mapping = ActionMapping(settings.normal_force_range, settings.tangent_force_max)
+        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+        self._path = ComPath(plan.com)
+        # The episode, set by reset() and advanced by step().
+        self._step = 0                       # control steps executed
+        self._command: Command | None = None  # the command last executed (the first after reset)
+        self._mu = np.full(N_LEGS, 1.0)      # the walls' friction at the toes (known to the robot)
+        self._payload = 0.0                  # [kg]
+        self._readout: Readout | None = None  # the simulator after the last step
+        self._normal = [0.0] * N_LEGS        # |normal force| per toe [N], plain floats
+        self._tangential = [0.0] * N_LEGS    # |friction force| per toe [N]
+        self._progress = 0.0                 # along the planned COM path, 0..1
+        self._slip = SlipTracker()
+
+    @staticmethod
+    def _plan(scenario, plan: ClimbPlan | None, rounds: int | None) -> ClimbPlan:
         if plan is None:
             if isinstance(scenario, Terrain):
                 plan = make_plan(scenario, rounds)
@@ -194,45 +150,12 @@ class TwoWallClimbEnv(gym.Env):
                 raise TypeError(f"scenario must be a built-in name or a planner.Terrain, got "
                                 f"{type(scenario).__name__}")
         if not isinstance(plan, ClimbPlan):
-            raise TypeError(f"plan must be a planner.climb.ClimbPlan, got {type(plan).__name__}")
+            raise TypeError(f"plan must be a planner.ClimbPlan, got {type(plan).__name__}")
         if not plan.found:
-            raise ValueError(f"cannot execute the plan for {plan.terrain.name!r}: {plan.status}: "
-                             f"{plan.reason}; choose other rounds, walls or friction")
-        self.plan = plan
-        self.hexapod = Hexapod(plan.params)
-        self.mu = mu
-        self.terrain = plan.terrain if mu is None else plan.terrain.with_mu(mu)
-        self.force_planner = ForcePlanner(self.hexapod, s_mu=plan.s_mu_target,
-                                          normal_weight=plan.stats.get("normal_weight", 0.1),
-                                          min_s_tau=plan.stats.get("min_s_tau", 1.0),
-                                          min_normal_force=EXPERT_MIN_NORMAL_FORCE,
-                                          max_normal_force=NORMAL_FORCE_RANGE[1],
-                                          max_tangent_force=TANGENT_FORCE_MAX)
-        self.timing = timing if timing is not None else GaitTiming()
-        self.sim = ClimbSim(self.terrain, plan.params, time_step=1.0 / (control_hz * substeps),
-                            substeps=substeps, gui=render_mode == "human")
-        self.metadata = {**self.metadata, "render_fps": int(round(control_hz))}
-        self._controllers: dict[float, GaitController] = {}
-        self.controller = self._controller(0.0)
-
-        low, high = NORMAL_FORCE_RANGE
-        self._action_scale = np.tile([(high - low) / 2, TANGENT_FORCE_MAX, TANGENT_FORCE_MAX], N_LEGS)
-        self._action_offset = np.tile([(high + low) / 2, 0.0, 0.0], N_LEGS)
-        self._action_affine = tuple(zip(self._action_scale.tolist(), self._action_offset.tolist()))  # floats
-        self.action_space = spaces.Box(-1.0, 1.0, (3 * N_LEGS,), np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
-        path = np.diff(plan.com, axis=0)
-        self._path_start, self._path = plan.com[:-1], path
-        self._path_length = np.linalg.norm(path, axis=1)
-        self._path_total = max(float(self._path_length.sum()), 1e-9)
-        self._path_before = np.concatenate([[0.0], np.cumsum(self._path_length)[:-1]])
-        self._body_mass = plan.params.body_mass
-        self._nominal_kp = np.tile(np.asarray(plan.params.joint_stiffness, dtype=float), (N_LEGS, 1))
-        self._mu = np.full(N_LEGS, 1.0)
-        self._payload = 0.0
-        self._widen = 0.0
-        self._step = 0
-        self._started = False
+            raise InvalidValueError("plan", plan.status, "be a plan the planner found", message=(
+                f"cannot execute the plan for {plan.terrain.name!r}: {plan.status}: {plan.reason}; "
+                "choose other rounds, walls or friction"))
+        return plan
 
     # --- episode set-up -------------------------------------------------------------------
 
@@ -241,8 +164,9 @@ class TwoWallClimbEnv(gym.Env):
         if key not in self._controllers:
             if len(self._controllers) > 8:  # randomised gaps: keep the nominal one and a few more
                 self._controllers = {k: v for k, v in self._controllers.items() if k == 0.0}
-            self._controllers[key] = GaitController(executed_plan(self.plan, widen), self.hexapod,
-                                                    self.sim.control_dt, self.timing)
+            footholds = executed_plan(self.plan, widen, self.settings.foothold_margin)
+            self._controllers[key] = GaitController(footholds, self.hexapod, self.sim.control_dt,
+                                                    self.settings.timing)
         return self._controllers[key]
 
     def _draw(self, bounds) -> float | None:
@@ -250,7 +174,7 @@ class TwoWallClimbEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        rand = self.randomization
+        rand = self.settings.randomize
         mu, payload = self._draw(rand.mu), self._draw(rand.payload)
         scale, gap = self._draw(rand.stiffness_scale), self._draw(rand.wall_gap)
         widen = 0.0 if gap is None else gap / 2
@@ -258,14 +182,14 @@ class TwoWallClimbEnv(gym.Env):
             terrain = self.plan.terrain.with_mu(mu)
         else:
             terrain = self.terrain
-        if widen != self._widen or terrain is not self.sim.terrain:
+        if widen != self.sim.widen or terrain is not self.sim.terrain:
             self.sim.set_terrain(terrain, widen=widen)
-        self._widen = widen
         self._mu = np.array([terrain.region(name).mu for name in self.plan.instant_regions[0]])
         self._payload = 0.0 if payload is None else payload
-        self.sim.set_body_mass(self._body_mass + self._payload)
-        self.sim.set_gains(kp=self._nominal_kp * (1.0 if scale is None else scale),
-                           kd=self.hexapod.params.joint_damping)
+        params = self.plan.params
+        self.sim.set_body_mass(params.body_mass + self._payload)
+        nominal_kp = np.tile(np.asarray(params.joint_stiffness, dtype=float), (N_LEGS, 1))
+        self.sim.set_gains(kp=nominal_kp * (1.0 if scale is None else scale), kd=params.joint_damping)
         self.controller = self._controller(widen)
         try:
             q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))  # IK of the executed toes
@@ -273,7 +197,6 @@ class TwoWallClimbEnv(gym.Env):
             warnings.warn(f"the randomised wall gap (+{2 * widen:.4f} m) puts a start toe out of reach "
                           f"({err}); this episode uses the planned gap", stacklevel=2)
             self.sim.set_terrain(terrain, widen=0.0)
-            self._widen = 0.0
             self.controller = self._controller(0.0)
             q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))
         plan = self.controller.plan
@@ -286,15 +209,10 @@ class TwoWallClimbEnv(gym.Env):
         first = self.controller.command(0)
         targets = self.controller.targets_for(0, forces)
         self.sim.reset(first.com, first.rotation_body_to_world, q0, targets)
-        self._step = 0
-        self._command = first
-        self._frames = first.frames
-        # Toe positions as plain floats, 18 leg-major [m]: where each toe is, and where it was placed.
-        self._anchors = self._toe_values = self.sim.toe_positions().ravel().tolist()
-        self._readout()
-        self._progress = self._path_progress(self._body.position)
-        self._max_slip = 0.0
-        self._started = True
+        self._step, self._command = 0, first
+        self._slip.reset(self.sim.toe_positions().ravel().tolist())
+        self._read()
+        self._progress = self._path.progress(self._readout.body.position, self._segment())
         return self._observation(), self._info(0.0)
 
     def _fallback_forces(self, stance: Stance) -> np.ndarray:
@@ -307,31 +225,25 @@ class TwoWallClimbEnv(gym.Env):
 
     # --- actions ------------------------------------------------------------------------
 
+    @property
+    def command(self) -> Command | None:
+        """The command of the step last executed (the schedule's first after a reset; None before)."""
+        return self._command
+
     def action_to_forces(self, action) -> np.ndarray:
         """The forces an action asks for: wall on toe, world frame, (6, 3) [N].
 
         Uses the contact frames of the footholds the next step applies it at; entries are clipped
         to [-1, 1].
         """
-        values = np.asarray(action, dtype=float).reshape(3 * N_LEGS).tolist()
-        return self._forces(values, self._upcoming().frames)
-
-    def _forces(self, values: list[float], frames: np.ndarray) -> np.ndarray:
-        """:meth:`action_to_forces` of an action's 18 entries as plain floats, in ``frames`` (6, 3, 3)."""
-        # Clipped, scaled and offset as plain floats: numpy's per-call cost dominates on 18 values.
-        local = [(-1.0 if v < -1.0 else (1.0 if v > 1.0 else v)) * scale + offset
-                 for v, (scale, offset) in zip(values, self._action_affine)]
-        return np.einsum("lij,li->lj", frames, np.array(local).reshape(N_LEGS, 3))
+        values = np.asarray(action, dtype=float).reshape(ACTION_SIZE).tolist()
+        return self.action_mapping.to_forces(values, self._upcoming().frames)
 
     def forces_to_action(self, forces) -> np.ndarray:
         """The action asking for ``forces`` (6, 3) [N, world frame], clipped to [-1, 1], (18,) float32."""
-        forces = np.asarray(forces, dtype=float)
-        if forces.shape != (N_LEGS, 3):
-            raise ValueError(f"forces must have shape (6, 3) (wall on toe, world frame), got {forces.shape}")
-        local = np.einsum("lij,lj->li", self._upcoming().frames, forces).reshape(3 * N_LEGS)
-        return np.clip((local - self._action_offset) / self._action_scale, -1.0, 1.0).astype(np.float32)
+        return self.action_mapping.to_action(forces, self._upcoming().frames)
 
-    def _upcoming(self):
+    def _upcoming(self) -> Command:
         """The command the next action is applied with (the last one once the schedule is done).
 
         The expert, the safety filter and the action's frames must use its stance mask, not the
@@ -343,15 +255,17 @@ class TwoWallClimbEnv(gym.Env):
         """The stance as measured now: toes, body pose and joint angles from the simulator, with
         the stance mask and footholds' normals the next action is applied with, and the walls'
         friction (known to the robot)."""
-        body, upcoming = self._body, self._upcoming()
-        return Stance(self._toes, upcoming.normals, self._q, upcoming.in_stance, self._mu,
-                      body.position, body.rotation_body_to_world, self._payload)
+        self._require_reset()
+        reading, upcoming = self._readout, self._upcoming()
+        body = reading.body
+        return Stance(reading.toe_positions, upcoming.normals, reading.joint_angles, upcoming.in_stance,
+                      self._mu, body.position, body.rotation_body_to_world, self._payload)
 
     def expert_action(self) -> np.ndarray:
         """The force planner's forces at the measured stance, in action units, (18,) float32.
 
-        The planner solves within the action's box (:data:`NORMAL_FORCE_RANGE`,
-        :data:`TANGENT_FORCE_MAX`), so the action is its balanced set exactly. Clipping an unbounded
+        The planner solves within the action's box (``normal_force_range``,
+        ``tangent_force_max``), so the action is its balanced set exactly. Clipping an unbounded
         optimum instead (normals up to ≈ 260 N at a six-leg stance) leaves a net force: on angled
         walls the clipped normals' sideways components no longer cancel the friction that holds
         the body against them (≈ 25 N at 10 deg), the body drifts along y during the preload and
@@ -373,157 +287,110 @@ class TwoWallClimbEnv(gym.Env):
     # --- stepping -------------------------------------------------------------------------
 
     def _require_reset(self) -> None:
-        if not self._started:
-            raise RuntimeError("call reset() before step() or expert_action()")
+        if self._command is None:
+            raise RuntimeError("call reset() before step(), measured_stance() or expert_action()")
 
     def step(self, action):
         self._require_reset()
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (3 * N_LEGS,):
-            raise ValueError(f"action must have shape (18,) (contact forces of the six toes, leg-major), "
-                             f"got {a.shape}")
-        values = a.tolist()
-        if not math.isfinite(sum(values)):
-            bad = np.flatnonzero(~np.isfinite(a)).tolist()
-            raise ValueError(f"action contains NaN or inf at entries {bad}; an action must be finite, "
-                             "in [-1, 1] (see climb_env.env for its layout)")
-        step = self._step
-        command = self.controller.command(step)
-        stance_legs = command.in_stance
-        self._frames = command.frames
-        forces = self._forces(values, command.frames)  # command is _upcoming() here
-        body_error = self._body.position - command.com
+        values = self.action_mapping.decode(action)
+        step, before = self._step, self._command
+        command = self.controller.command(step)  # _upcoming() while the schedule lasts
+        forces = self.action_mapping.to_forces(values, command.frames)
         try:
-            targets = self.controller.joint_targets(step, forces, body_error)
+            targets = self.controller.joint_targets(step, forces, self._readout.body.position - command.com)
         except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach
             self._command = command
-            reason = f"kinematics: no servo targets at step {step}: {err}"
-            return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
+            return self._ended(f"kinematics: no servo targets at step {step}: {err}")
         self.sim.set_joint_targets(targets)
         self.sim.step()
-        previous_mask = self._command.in_stance
-        self._command = command
-        self._step = step + 1
+        self._command, self._step = command, step + 1
         if self.render_mode == "human":
             self.sim.follow_camera()
+        if not self._read():
+            return self._ended("physics: the simulator returned a non-finite state")
+        loaded = loaded_legs(command.in_stance.tolist(), self._normal, self.settings.slip_load)
+        moved, slip = self._slip.hold(loaded, before.in_stance.tolist())
+        reward, reward_info = self._get_rew(values, moved)
+        s_mu, s_tau = self._safety_factors(loaded)
+        cost = step_cost(moved, self.settings.slip_cost, self._readout.peak_torque,
+                         self.hexapod.params.tau_max, s_mu)
+        terminated, success, reason = self._get_termination(slip)
+        info = self._info(cost, reward_info, s_mu, s_tau, reason=reason, success=success, slip=max(slip))
+        return self._observation(), reward, terminated, False, info
 
-        ok = self._readout()
-        terminated, reason = False, ""
-        if not ok:
-            terminated, reason = True, "physics: the simulator returned a non-finite state"
-            return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
-
-        # The per-toe bookkeeping in plain floats: numpy's per-call cost dominates on six toes.
-        # Toes that (re)join the stance, or carry no load, are anchored where they are now (their
-        # slip is zero); the others (held: loaded now and in the stance before) keep their anchors.
-        stance = stance_legs.tolist()
-        loaded = self._loaded(stance)
-        held = [now and before for now, before in zip(loaded, previous_mask.tolist())]
-        self._anchors = [anchor if held[i // 3] else toe
-                         for i, (anchor, toe) in enumerate(zip(self._anchors, self._toe_values))]
-        moved = [m if h else 0.0 for m, h in zip(self._toe_moved, held)]
-        slip = [d if h else 0.0 for d, h in zip(self._toe_drift, held)]
-        slip_max = max(slip)
-        self._max_slip = max(self._max_slip, slip_max)
-
-        progress = self._path_progress(self._body.position)
-        reward_progress = PROGRESS_REWARD * (progress - self._progress)
-        self._progress = progress
-        reward_slip = -SLIP_PENALTY * sum(moved)
+    def _get_rew(self, values: list[float], moved: list[float]) -> tuple[float, dict[str, float]]:
+        """The step's reward and its terms, from the action's 18 ``values`` and the loaded stance
+        toes' motion in the step (``moved`` [m]); advances the progress along the COM path."""
+        s, reading = self.settings, self._readout
+        progress = self._path.progress(reading.body.position, self._segment())
         tau_max = self.hexapod.params.tau_max
         # The excess is zero unless a servo went above the soft limit: no array arithmetic then.
-        excess = (float(np.maximum(self.sim.peak_torques / tau_max - TORQUE_SOFT_LIMIT, 0.0).sum())
-                  if self._peak_torque / tau_max > TORQUE_SOFT_LIMIT else 0.0)
-        reward_torque = -TORQUE_PENALTY * excess
-        squares = [v * v for leg, used in enumerate(stance) if used for v in values[3 * leg:3 * leg + 3]]
-        # numpy's pairwise sum: on 15-18 terms a plain sum() rounds differently.
-        reward_effort = -EFFORT_PENALTY * float(np.add.reduce(squares))
-        reward = reward_progress + reward_slip + reward_torque + reward_effort
+        excess = (torque_excess(self.sim.peak_torques, tau_max, s.torque_soft_limit)
+                  if reading.peak_torque / tau_max > s.torque_soft_limit else 0.0)
+        terms = (progress_term(s.progress_reward, progress, self._progress),
+                 slip_term(s.slip_penalty, moved),
+                 torque_term(s.torque_penalty, excess),
+                 effort_term(s.effort_penalty, values, self._command.in_stance.tolist()))
+        self._progress = progress
+        reward = terms[0] + terms[1] + terms[2] + terms[3]
+        return float(reward), dict(zip(REWARD_TERMS, terms))
 
-        s_mu, s_tau = self._safety_factors(loaded)
-        at_limit = self._peak_torque >= tau_max * (1 - 1e-6)
-        cost = 1.0 if (max(moved) > SLIP_COST or at_limit or s_mu < 1.0) else 0.0
-
-        drop = command.com[2] - self._body.position[2]
-        tilt = self._tilt()
-        if drop > MAX_DROP:
-            terminated, reason = True, f"fall: the body is {drop:.3f} m below its planned height"
-        elif tilt > MAX_TILT:
-            terminated, reason = True, f"fall: the body is tilted {math.degrees(tilt):.1f} deg from plan"
-        elif slip_max > MAX_SLIP:
-            leg = slip.index(slip_max)
-            terminated, reason = True, f"slip: stance toe {leg} slid {slip[leg]:.3f} m"
-        success = not terminated and self._step >= self.controller.n_steps
+    def _get_termination(self, slip: list[float]) -> tuple[bool, bool, str]:
+        """(terminated, success, reason) after a step, from the loaded stance toes' ``slip`` [m]."""
+        s, command, body = self.settings, self._command, self._readout.body
+        tilt = tilt_angle(command.rotation_body_to_world, body.rotation_body_to_world)
+        reason = termination_reason(command.com[2] - body.position[2], tilt, slip, s.max_drop, s.max_tilt,
+                                    s.max_slip)
+        success = not reason and self._step >= self.controller.n_steps
         if success:
-            terminated, reason = True, "success: the plan is complete"
-        terms = (reward_progress, reward_slip, reward_torque, reward_effort)
-        info = self._info(cost, terms, s_mu, s_tau, reason=reason, success=success, slip=slip_max)
-        return self._observation(), float(reward), terminated, False, info
+            reason = "success: the plan is complete"
+        return bool(reason), success, reason
+
+    def _ended(self, reason: str):
+        """The step's return when it failed before its measurements (no reward, cost 1)."""
+        return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
 
     # --- measurements -------------------------------------------------------------------
 
-    def _readout(self) -> bool:
+    def _read(self) -> bool:
         """Read the simulator after a step; False when its state is not finite (a blow-up).
 
-        Besides the state, measures the magnitudes of each toe's normal and friction forces
-        (``_normal``, ``_tangential`` [N]), of its motion since the last readout (``_toe_moved``)
-        and of its offset from its anchor (``_toe_drift`` [m]), all in one row-norm computation.
+        Besides the readout, measures the magnitudes of each toe's normal and friction forces and
+        of its motions for the slip bookkeeping, all in one row-norm computation.
         """
-        r = self.sim.readout()
-        self._body, self._contacts, self._peak_torque = r.body, r.contacts, r.peak_torque
-        self._q, self._qdot, self._toes = r.joint_angles, r.joint_velocities, r.toe_positions
-        toes = r.toe_positions.ravel().tolist()
-        offsets = list(map(operator.sub, toes + toes, self._toe_values + self._anchors))
-        norms = _row_norms(np.concatenate((r.contacts.normal, r.contacts.friction,
-                                           np.array(offsets).reshape(2 * N_LEGS, 3)))).tolist()
+        reading = self._readout = self.sim.readout()
+        toes = reading.toe_positions.ravel().tolist()
+        offsets = np.array(self._slip.offsets(toes)).reshape(2 * N_LEGS, 3)
+        norms = _row_norms(np.concatenate((reading.contacts.normal, reading.contacts.friction,
+                                           offsets))).tolist()
         self._normal, self._tangential = norms[:N_LEGS], norms[N_LEGS:2 * N_LEGS]
-        self._toe_moved, self._toe_drift = norms[2 * N_LEGS:3 * N_LEGS], norms[3 * N_LEGS:]
-        self._toe_values = toes
-        return r.finite
-
-    def _loaded(self, in_stance: list[bool]) -> list[bool]:
-        """Which of the legs ``in_stance`` (6 bools) press with at least :data:`SLIP_LOAD`."""
-        return [used and n >= SLIP_LOAD for used, n in zip(in_stance, self._normal)]
+        self._slip.measured(toes, norms[2 * N_LEGS:3 * N_LEGS], norms[3 * N_LEGS:])
+        return reading.finite
 
     def _safety_factors(self, legs: list[bool]) -> tuple[float, float]:
-        """Measured S_mu over the loaded stance toes ``legs`` (6 bools; 0 when none is loaded) and
-        S_tau over every servo (the torques actually applied); both capped at 1e3."""
-        # Plain floats: numpy's per-call cost dominates on at most six toes.
-        ratios = [mu * n / max(t, 1e-12) for used, mu, n, t in
-                  zip(legs, self._mu.tolist(), self._normal, self._tangential) if used]
-        s_mu = min(min(ratios), 1e3) if ratios else 0.0
-        peak = self._peak_torque
-        s_tau = min(self.hexapod.params.tau_max / peak, 1e3) if peak > 0 else 1e3
-        return s_mu, s_tau
+        """Measured S_mu over the loaded stance toes ``legs`` (6 bools) and S_tau over every servo."""
+        return measured_safety_factors(legs, self._mu.tolist(), self._normal, self._tangential,
+                                       self._readout.peak_torque, self.hexapod.params.tau_max)
 
-    def _tilt(self) -> float:
-        # trace(R_plan^T R) is the sum of the elementwise product.
-        trace = float(np.vdot(self._command.rotation_body_to_world, self._body.rotation_body_to_world))
-        return math.acos(min(max((trace - 1) / 2, -1.0), 1.0))
-
-    def _path_progress(self, position: np.ndarray) -> float:
-        """Fraction of the planned COM path's length (posture to posture) up to ``position``
-        projected onto the current round's leg of it."""
-        j = int(self.plan.instant_round[self._command.instant]) - 1
-        segment, length = self._path[j], self._path_length[j]
-        along = 0.0 if length < 1e-9 else float(np.dot(position - self._path_start[j], segment)) / length**2
-        along = min(max(along, 0.0), 1.0)
-        return (self._path_before[j] + along * length) / self._path_total
+    def _segment(self) -> int:
+        """The segment of the planned COM path the current instant's round climbs."""
+        return int(self.plan.instant_round[self._command.instant]) - 1
 
     def _observation(self, safe: bool = False) -> np.ndarray:
-        command, body = self._command, self._body
+        command, reading = self._command, self._readout
+        body = reading.body
         # The vector part of R_plan^T R, from its entries as plain floats.
         (_, r01, r02), (r10, _, r12), (r20, r21, _) = (
             command.rotation_body_to_world.T @ body.rotation_body_to_world).tolist()
-        local = np.einsum("lij,lj->li", self._frames, self._contacts.forces)
+        local = np.einsum("lij,lj->li", command.frames, reading.contacts.forces)
         # One concatenation (the table of the module docstring, in order) instead of a slice
         # assignment per entry, cast to float32 as it goes (after nan_to_num when safe).
         obs = np.concatenate((
             body.position - command.com,
             (0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)),
-            body.linear_velocity, body.angular_velocity, self._q, self._qdot,
+            body.linear_velocity, body.angular_velocity, reading.joint_angles, reading.joint_velocities,
             local / self.hexapod.params.weight,
-            self._contacts.in_contact,
+            reading.contacts.in_contact,
             self._upcoming().in_stance,  # the legs whose entries the next action uses
             (self._step / self.controller.n_steps,),
             _PHASE_ONE_HOT[command.phase]), axis=None, dtype=np.float64 if safe else np.float32)
@@ -531,15 +398,17 @@ class TwoWallClimbEnv(gym.Env):
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
         return obs
 
-    def _info(self, cost: float, terms=(0.0, 0.0, 0.0, 0.0), s_mu: float | None = None,
+    def _info(self, cost: float, terms: dict[str, float] | None = None, s_mu: float | None = None,
               s_tau: float | None = None, *, reason: str = "", success: bool = False,
               slip: float = 0.0) -> dict:
         if s_mu is None:
-            s_mu, s_tau = self._safety_factors(self._loaded(self._command.in_stance.tolist()))
-        info = {"reward_progress": terms[0], "reward_slip": terms[1], "reward_torque": terms[2],
-                "reward_effort": terms[3], "cost": cost, "s_mu": s_mu, "s_tau": s_tau,
+            loaded = loaded_legs(self._command.in_stance.tolist(), self._normal, self.settings.slip_load)
+            s_mu, s_tau = self._safety_factors(loaded)
+        if terms is None:
+            terms = dict.fromkeys(REWARD_TERMS, 0.0)
+        info = {**terms, "cost": cost, "s_mu": s_mu, "s_tau": s_tau,
                 "instant": self._command.instant, "phase": self._command.phase,
-                "progress": self._progress, "slip": slip, "max_slip": self._max_slip,
+                "progress": self._progress, "slip": slip, "max_slip": self._slip.max_slip,
                 "is_success": success}
         if reason:
             info["termination_reason"] = reason

@@ -4,8 +4,8 @@ forces blend between balanced sets, and zero forces give the IK of the planned t
 import numpy as np
 import pytest
 
+from climb_env import shipped_plan
 from climb_env.gait import PHASES, SWING_PHASES, GaitController, GaitTiming
-from climb_env.plan_store import shipped_plan
 from climb_env.sim import wall_offsets
 from planner import Hexapod
 

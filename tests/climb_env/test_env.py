@@ -7,11 +7,9 @@ import pybullet as pb
 import pytest
 
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
-from climb_env.env import NORMAL_FORCE_RANGE, OBS_SIZE, TANGENT_FORCE_MAX, TwoWallClimbEnv
+from climb_env import OBS_SIZE, REWARD_TERMS, TwoWallClimbEnv
 from planner import scenarios
-from planner.socp import StanceMatrices
-
-REWARD_TERMS = ("reward_progress", "reward_slip", "reward_torque", "reward_effort")
+from planner.socp import StanceMatrices  # not exported by planner's __init__
 
 
 def run_expert(env, max_steps: int = 100_000) -> dict:
@@ -110,7 +108,7 @@ def test_spaces_follow_the_contract():
     obs, reward, _, _, info = env.step(u.expert_action())
     assert reward == pytest.approx(sum(info[k] for k in REWARD_TERMS))
     assert info["cost"] in (0.0, 1.0) and {"s_mu", "s_tau", "is_success"} <= set(info)
-    command = u._command
+    command = u.command
     body = u.sim.body_state()
     np.testing.assert_allclose(obs[0:3], body.position - command.com, atol=1e-6)
     np.testing.assert_allclose(obs[12:30], u.sim.joint_states()[0].ravel(), atol=1e-6)
@@ -123,13 +121,14 @@ def test_actions_map_onto_the_documented_force_ranges():
     env = gym.make("TwoWallClimb-v0", scenario="parallel")
     u = env.unwrapped
     env.reset(seed=0)
-    frames = u._frames
+    frames = u.command.frames
     top = np.tile([1.0, 1.0, -1.0], 6).astype(np.float32)
     forces = u.action_to_forces(top)
     local = np.einsum("lij,lj->li", frames, forces)
-    np.testing.assert_allclose(local[:, 0], NORMAL_FORCE_RANGE[1])
-    np.testing.assert_allclose(local[:, 1], TANGENT_FORCE_MAX)
-    np.testing.assert_allclose(local[:, 2], -TANGENT_FORCE_MAX)
+    np.testing.assert_allclose(local[:, 0], u.settings.normal_force_range[1])
+    np.testing.assert_allclose(local[:, 1], u.settings.tangent_force_max)
+    np.testing.assert_allclose(local[:, 2], -u.settings.tangent_force_max)
+    assert u.settings.normal_force_range == (0.0, 160.0) and u.settings.tangent_force_max == 80.0
     # The left wall's normal is +x, the right's -x: a normal push is wall -> robot.
     assert np.all(forces[:3, 0] > 0) and np.all(forces[3:, 0] < 0)
     a = env.action_space.sample()
@@ -147,7 +146,7 @@ def test_expert_is_the_force_planner_at_the_measured_stance():
     result = u.force_planner.solve(stance)
     assert result.found
     np.testing.assert_allclose(stance.toes, u.sim.toe_positions())
-    np.testing.assert_array_equal(stance.in_stance, u._command.in_stance)
+    np.testing.assert_array_equal(stance.in_stance, u.command.in_stance)
     forces = u.action_to_forces(u.expert_action())
     np.testing.assert_allclose(forces[stance.in_stance], result.forces[stance.in_stance], atol=1e-3)
     # Equilibrium: the walls carry the robot's weight.
@@ -213,7 +212,8 @@ def test_randomisation_draws_from_the_ranges():
                    randomize={"mu": (0.6, 0.7), "payload": (0.5, 0.5), "wall_gap": (0.02, 0.02)})
     u = env.unwrapped
     env.reset(seed=0)
-    assert np.all((u._mu >= 0.6) & (u._mu <= 0.7))
+    mu = u.measured_stance().mu
+    assert np.all((mu >= 0.6) & (mu <= 0.7))
     assert u.sim.total_mass() == pytest.approx(u.hexapod.params.mass + 0.5)
     assert u.sim.widen == pytest.approx(0.01)
     # The toes followed the walls: every toe in contact after the reset.
@@ -274,8 +274,7 @@ def test_rgb_array_render_gives_an_image():
 
 
 def test_mu_override_and_an_explicit_plan():
-
-    from climb_env.plan_store import shipped_plan
+    from climb_env import shipped_plan
     from climb_env.sim import TOE_FRICTION
 
     plan = shipped_plan("parallel")

@@ -2,9 +2,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
 from agents import EnvConfig, RandomAgent, evaluate
-from climb_env.safety_filter import SafetyFilter
+from climb_env import SafetyFilter  # importing climb_env registers TwoWallClimb-v0
 from planner import ForcePlanner, PlannerError, safety_factors
 
 

@@ -1,0 +1,207 @@
+"""The settings of ``TwoWallClimb-v0``: every weight, threshold and range, with its default.
+
+Each field of :class:`EnvSettings` is a keyword of the environment's constructor, hence of
+``gym.make("TwoWallClimb-v0", scenario="steps", slip_penalty=50.0)``; the environment keeps the
+validated value as ``env.settings``. :class:`Randomization` is what a reset draws.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from climb_env.errors import InvalidValueError
+from climb_env.gait import FOOTHOLD_MARGIN, GaitTiming
+
+_NUMBER = (int, float, np.integer, np.floating)
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """Ranges drawn from ``env.np_random`` at each reset (uniform); None leaves a quantity nominal.
+
+    Attributes:
+        mu: friction coefficient of every wall, (low, high).
+        payload: extra mass on the body [kg], (low, high).
+        stiffness_scale: factor on the simulated servo P gains, (low, high); the controller keeps
+            the planner's nominal gains, so this is a model error.
+        wall_gap: change of the distance between the walls [m], (low, high); the plan's toes move
+            with the walls.
+    """
+
+    mu: tuple[float, float] | None = (0.8, 1.2)
+    payload: tuple[float, float] | None = (0.0, 1.0)
+    stiffness_scale: tuple[float, float] | None = (0.9, 1.1)
+    wall_gap: tuple[float, float] | None = (-0.01, 0.01)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            low, high = (float(v) for v in value)
+            if not (np.isfinite(low) and np.isfinite(high) and low <= high):
+                raise InvalidValueError(f"Randomization.{f.name}", value,
+                                        "be a range (low, high), low <= high")
+            object.__setattr__(self, f.name, (low, high))
+        if self.mu is not None and self.mu[0] <= 0:
+            raise InvalidValueError("Randomization.mu", self.mu, "stay positive")
+        if self.payload is not None and self.payload[0] < 0:
+            raise InvalidValueError("Randomization.payload", self.payload, "be non-negative [kg]")
+        if self.stiffness_scale is not None and self.stiffness_scale[0] <= 0:
+            raise InvalidValueError("Randomization.stiffness_scale", self.stiffness_scale, "be positive")
+
+    @classmethod
+    def nominal(cls) -> Randomization:
+        """Nothing drawn: every quantity nominal."""
+        return cls(None, None, None, None)
+
+    @classmethod
+    def of(cls, value: Randomization | bool | dict | None) -> Randomization:
+        """``value`` as a Randomization: False or None nothing drawn, True the default ranges, a dict
+        some fields (the others nominal), a Randomization itself."""
+        if value is False or value is None:
+            return cls.nominal()
+        if value is True:
+            return cls()
+        if isinstance(value, Randomization):
+            return value
+        if isinstance(value, dict):
+            names = [f.name for f in dataclasses.fields(cls)]
+            unknown = sorted(set(value) - set(names))
+            if unknown:
+                raise InvalidValueError("randomize", value, f"have keys among {names}", message=(
+                    f"randomize: unknown keys {unknown}; use {', '.join(names)}"))
+            return dataclasses.replace(cls.nominal(), **value)
+        raise TypeError(f"randomize must be a bool, a dict or a Randomization, got {type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """Every knob of ``TwoWallClimb-v0``, each a constructor keyword of the environment.
+
+    The defaults are the settings the shipped plans are climbed with; ``replace(**changes)`` gives
+    a validated copy. Invalid values raise :class:`~climb_env.errors.InvalidValueError` (a
+    ``planner.InvalidInputError``), naming the field and what it must be.
+    """
+
+    # --- the world and the control loop ----------------------------------------------------
+    mu: float | None = None
+    """Friction coefficient of every wall, overriding the terrain's (the plan is kept); None keeps
+    the terrain's."""
+    control_hz: float = 30.0
+    """Control (environment step) rate [Hz]."""
+    substeps: int = 8
+    """Physics substeps per control step; the physics step is ``1 / (control_hz * substeps)`` [s]
+    (1/240 s works, 1/120 s falls: see docs/ARCHITECTURE.md, Simulation)."""
+    timing: GaitTiming = GaitTiming()
+    """The gait's phase durations and swing clearance (None: the defaults)."""
+    foothold_margin: float = FOOTHOLD_MARGIN
+    """How far the executed footholds are kept inside their contact regions' edges [m]; why 2 cm:
+    :data:`climb_env.gait.FOOTHOLD_MARGIN`."""
+    randomize: Randomization = Randomization.nominal()
+    """What each reset draws: False (nothing), True (the default :class:`Randomization` ranges),
+    a dict of some of its fields, or a :class:`Randomization`; stored as a Randomization."""
+
+    # --- the action --------------------------------------------------------------------------
+    normal_force_range: tuple[float, float] = (0.0, 160.0)
+    """Normal force an action entry of -1 and +1 asks for [N]. The plans mostly stay below
+    ≈ 120 N, but the force planner's optimum at the first push of a round reaches 160-190 N, and
+    its re-solve at a measured six-leg stance up to ≈ 260 N; the expert is bounded to this range
+    (see :meth:`TwoWallClimbEnv.expert_action`)."""
+    tangent_force_max: float = 80.0
+    """Tangential force an action entry of ±1 asks for, per tangent [N]."""
+    expert_min_normal_force: float = 0.0
+    """Least normal force the expert asks of a stance toe [N] (the planner's f_min). The optimum
+    often leaves a stance toe unloaded; raising this to 5-10 N made the steps climb fail (more
+    torque, more slip elsewhere), so the expert keeps the paper's f_min = 0."""
+
+    # --- the reward ----------------------------------------------------------------------------
+    progress_reward: float = 10.0
+    """Reward for moving the body along the whole planned COM path."""
+    slip_penalty: float = 100.0
+    """Penalty per metre of loaded stance toe slip in a step (summed over the toes) [1/m]."""
+    torque_soft_limit: float = 0.8
+    """Fraction of tau_max above which servo torque is penalised."""
+    torque_penalty: float = 1.0
+    """Penalty per joint and unit of |tau| / tau_max above the soft limit."""
+    effort_penalty: float = 1e-3
+    """Penalty per unit of squared action at the stance legs."""
+
+    # --- slip, cost and termination ------------------------------------------------------------
+    slip_load: float = 5.0
+    """Slip is measured on stance toes pressing with at least this normal force [N]: an unloaded
+    toe carries nothing, and it slides with the smallest motion of the body (up to ≈ 15 mm on the
+    steps climb) without any effect on the robot; its anchor follows it until it is loaded again."""
+    slip_cost: float = 1e-3
+    """A loaded stance toe moving more than this in one step is a safety violation (cost) [m]."""
+    max_drop: float = 0.15
+    """The episode ends when the body is this far below its planned height [m] ..."""
+    max_tilt: float = math.radians(30.0)
+    """... or tilted this much from its planned orientation [rad] ..."""
+    max_slip: float = 0.03
+    """... or a loaded stance toe has slid this far since it was loaded [m]."""
+
+    def __post_init__(self) -> None:
+        timing = GaitTiming() if self.timing is None else self.timing
+        if not isinstance(timing, GaitTiming):
+            raise TypeError(f"EnvSettings.timing must be a GaitTiming, got {type(timing).__name__}")
+        object.__setattr__(self, "timing", timing)
+        object.__setattr__(self, "randomize", Randomization.of(self.randomize))
+        if self.mu is not None:
+            self._number("mu", lambda mu: mu > 0, "be a positive friction coefficient (None: the terrain's)")
+        substeps = self.substeps
+        if not (isinstance(substeps, _NUMBER) and float(substeps).is_integer() and substeps >= 1):
+            raise InvalidValueError("EnvSettings.substeps", self.substeps, "be a positive integer")
+        object.__setattr__(self, "substeps", int(self.substeps))
+        low, high = self._range()
+        for name, ok, requirement in (
+                ("control_hz", lambda x: x > 0, "be positive [Hz]"),
+                ("foothold_margin", lambda x: x >= 0, "be non-negative [m]"),
+                ("tangent_force_max", lambda x: x > 0, "be positive [N]"),
+                ("expert_min_normal_force", lambda x: 0 <= x <= high,
+                 f"be in [0, normal_force_range[1] = {high}] [N]"),
+                ("progress_reward", lambda x: x >= 0, "be non-negative"),
+                ("slip_penalty", lambda x: x >= 0, "be non-negative (it is subtracted) [1/m]"),
+                ("torque_soft_limit", lambda x: 0 <= x <= 1, "be a fraction of tau_max in [0, 1]"),
+                ("torque_penalty", lambda x: x >= 0, "be non-negative (it is subtracted)"),
+                ("effort_penalty", lambda x: x >= 0, "be non-negative (it is subtracted)"),
+                ("slip_load", lambda x: x >= 0, "be non-negative [N]"),
+                ("slip_cost", lambda x: x >= 0, "be non-negative [m]"),
+                ("max_drop", lambda x: x > 0, "be positive [m]"),
+                ("max_tilt", lambda x: 0 < x <= math.pi, "be in (0, pi] [rad]"),
+                ("max_slip", lambda x: x > 0, "be positive [m]")):
+            self._number(name, ok, requirement)
+
+    def _number(self, name: str, ok: Callable[[float], bool], requirement: str) -> None:
+        """Check that field ``name`` is a finite number for which ``ok`` holds; store it as a float."""
+        value = getattr(self, name)
+        if not (isinstance(value, _NUMBER) and math.isfinite(value) and ok(value)):
+            raise InvalidValueError(f"EnvSettings.{name}", value, requirement)
+        object.__setattr__(self, name, float(value))
+
+    def _range(self) -> tuple[float, float]:
+        try:
+            low, high = (float(v) for v in self.normal_force_range)
+        except (TypeError, ValueError):
+            low = high = math.nan
+        if not (math.isfinite(low) and math.isfinite(high) and 0 <= low < high):
+            raise InvalidValueError("EnvSettings.normal_force_range", self.normal_force_range,
+                                    "be a range (low, high) [N] with 0 <= low < high")
+        object.__setattr__(self, "normal_force_range", (low, high))
+        return low, high
+
+    def replace(self, **changes) -> EnvSettings:
+        """These settings with ``changes`` (field names as keywords), validated; an unknown name
+        raises ``TypeError`` listing the valid ones."""
+        names = [f.name for f in dataclasses.fields(self)]
+        unknown = sorted(set(changes) - set(names))
+        if unknown:
+            raise TypeError(f"unknown setting(s) {unknown} of TwoWallClimb-v0; the environment takes "
+                            f"scenario, plan, rounds, render_mode, settings and the EnvSettings fields "
+                            f"{', '.join(names)}")
+        return dataclasses.replace(self, **changes)
