@@ -13,13 +13,20 @@ For a sample of grid points the expert climbs the angled walls in TwoWallClimb-v
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from climb_env.env import TwoWallClimbEnv
 from planner import ClimbPlan, plan_climb, replan_forces, scenarios
-from planner.feasibility import FORCE_FAILURE, KINEMATIC_FAILURE, LABELS, SUCCESS, FeasibilityGrid
+from planner.feasibility import (  # not exported by planner's __init__
+    FORCE_FAILURE,
+    KINEMATIC_FAILURE,
+    LABELS,
+    SUCCESS,
+    FeasibilityGrid,
+)
 
 
 @dataclass(frozen=True)
@@ -72,9 +79,12 @@ def sample_points(grid: FeasibilityGrid, count: int, rng: np.random.Generator) -
     return chosen
 
 
-def validate(grid: FeasibilityGrid, count: int = 10, seed: int = 0, progress: bool = True
-             ) -> list[SimulatedPoint]:
-    """Simulate ``count`` sampled points of ``grid`` (see the module docstring)."""
+def validate_feasibility(grid: FeasibilityGrid | str | Path, count: int = 10, seed: int = 0,
+                         progress: bool = True) -> list[SimulatedPoint]:
+    """Simulate ``count`` sampled points of ``grid`` (or of the grid saved at that path; see the
+    module docstring)."""
+    if not isinstance(grid, FeasibilityGrid):
+        grid = FeasibilityGrid.load(grid)
     rng = np.random.default_rng(seed)
     results = []
     plans: dict[float, ClimbPlan] = {}
@@ -98,7 +108,7 @@ def validate(grid: FeasibilityGrid, count: int = 10, seed: int = 0, progress: bo
     return results
 
 
-def summary(points: list[SimulatedPoint]) -> str:
+def feasibility_summary(points: list[SimulatedPoint]) -> str:
     """A markdown table of the simulated points and the agreement rate."""
     lines = ["| alpha [deg] | mu | planner | simulation | agree |", "|---:|---:|---|---|---|"]
     for p in points:
