@@ -1,6 +1,6 @@
 """The plans shipped with the package for the built-in scenarios, and planning a custom terrain.
 
-``climb_env/plans/<scenario>.json`` holds the :class:`~planner.climb.ClimbPlan` of each built-in
+``climb_env/plans/<scenario>.json`` holds the :class:`~planner.ClimbPlan` of each built-in
 scenario of :mod:`planner.scenarios` with its default arguments, made by
 ``python -m climb_env make-plans`` (the posture MICP takes 10-60 s per scenario with SCIP, so the
 environment loads them instead of planning when it is made). ``tests/climb_env/test_plan_store.py``
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from climb_env.errors import InvalidValueError
 from planner import ClimbPlan, Hexapod, PosturePlanner, Terrain, plan_climb, scenarios
 from planner.posture import StepBounds  # not exported by planner's __init__
 
@@ -48,8 +49,9 @@ def make_plan(terrain: Terrain, rounds: int | None = None, hexapod: Hexapod | No
 def shipped_plan(name: str) -> ClimbPlan:
     """The shipped plan of the built-in scenario ``name``; planned now (slowly) if it is missing."""
     if name not in scenarios.BUILT_IN:
-        raise ValueError(f"unknown scenario {name!r}; choose one of {sorted(scenarios.BUILT_IN)} "
-                         "or pass a planner.Terrain")
+        names = sorted(scenarios.BUILT_IN)
+        raise InvalidValueError("scenario", name, f"be one of {names} or a planner.Terrain", message=(
+            f"unknown scenario {name!r}; choose one of {names} or pass a planner.Terrain"))
     path = plan_path(name)
     if path.exists():
         return ClimbPlan.load(path)

@@ -1,6 +1,6 @@
-"""Executes a :class:`~planner.climb.ClimbPlan`'s gait in the simulator, one control step at a time.
+"""Executes a :class:`~planner.ClimbPlan`'s gait in the simulator, one control step at a time.
 
-The plan gives the robot's pose at each critical instant (:mod:`planner.gait`); the controller
+The plan gives the robot's pose at each critical instant (the planner's gait instants); the controller
 fills in the motion between them, on a fixed schedule of control steps:
 
 * a **lift** instant (leg L in the air, body still) runs five phases for L: ``unload`` (the toe
@@ -203,7 +203,7 @@ class GaitController:
 
     def _compute(self, step: int) -> tuple[Command, np.ndarray, np.ndarray]:
         if not 0 <= step < self.n_steps:
-            raise ValueError(f"step {step} is outside the schedule [0, {self.n_steps})")
+            raise InvalidValueError("step", step, f"be within the schedule [0, {self.n_steps})")
         plan = self.plan
         segment = self.segment_at(step)
         k, phase = segment.instant, segment.phase

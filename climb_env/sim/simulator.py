@@ -174,7 +174,7 @@ class ClimbSim:
         (randomisation); the planned toe points then lie ``widen`` in front of the faces.
         """
         if not isinstance(terrain, Terrain):
-            raise TypeError(f"terrain must be a planner.terrain.Terrain, got {type(terrain).__name__}")
+            raise TypeError(f"terrain must be a planner.Terrain, got {type(terrain).__name__}")
         if not terrain.boxes:
             raise InvalidValueError("terrain.boxes", (), "not be empty", message=(
                 f"terrain {terrain.name!r} has no boxes: the simulator has nothing to build walls from; "

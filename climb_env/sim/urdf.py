@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from climb_env.errors import InvalidValueError
 from planner import LEG_NAMES, HexapodParams
 
 TOE_MASS_FRACTION = 0.05
@@ -69,10 +70,12 @@ class LinkMasses:
 
 
 def link_masses(params: HexapodParams) -> LinkMasses:
-    """The mass split used in the URDF; raises ``ValueError`` when the legs would be massless."""
+    """The mass split used in the URDF; raises :class:`~climb_env.errors.InvalidValueError` (a
+    ``ValueError``) when the legs would be massless."""
     if params.leg_mass <= 0:
-        raise ValueError("the simulator needs massive leg links: set HexapodParams.leg_mass > 0 "
-                         f"(got {params.leg_mass} kg)")
+        raise InvalidValueError("HexapodParams.leg_mass", params.leg_mass, "be positive [kg]", message=(
+            "the simulator needs massive leg links: set HexapodParams.leg_mass > 0 "
+            f"(got {params.leg_mass} kg)"))
     toe = TOE_MASS_FRACTION * params.leg_mass
     lengths = np.array([params.coxa_length, params.femur_length, params.tibia_length])
     coxa, femur, tibia = (params.leg_mass - toe) * lengths / lengths.sum()
