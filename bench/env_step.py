@@ -32,8 +32,7 @@ import numpy as np
 import pybullet as pb
 
 from climb_env.sim import ClimbSim
-from planner import ForcePlanner, Hexapod, Stance, scenarios
-from planner.robot import LEFT_LEGS
+from planner import LEFT_LEGS, ForcePlanner, Hexapod, Stance, scenarios
 
 
 def braced_stance(terrain, hexapod: Hexapod) -> Stance:
@@ -69,7 +68,7 @@ def main() -> None:
     client, n = sim.client_id, sim.substeps
     saved = pb.saveState(physicsClientId=client)
 
-    robot, joints = sim.robot_id, sim._joint_ids
+    robot, joints = sim.robot_id, sim.joint_ids
     held_torques = sim.applied_torques.ravel().tolist()
 
     def bare() -> float:
@@ -126,7 +125,7 @@ def main() -> None:
 
 def bench_env(n_steps: int, substeps: int) -> None:
     """Part 2 of the module docstring."""
-    from climb_env.env import TwoWallClimbEnv
+    from climb_env import TwoWallClimbEnv
 
     bare_time = [0.0]
     original = pb.stepSimulation

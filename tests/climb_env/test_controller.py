@@ -4,10 +4,10 @@ forces blend between balanced sets, and zero forces give the IK of the planned t
 import numpy as np
 import pytest
 
-from climb_env.controller import PHASES, SWING_PHASES, GaitController, GaitTiming
-from climb_env.plan_store import shipped_plan
+from climb_env import shipped_plan
+from climb_env.gait import PHASES, SWING_PHASES, GaitController, GaitTiming
 from climb_env.sim import wall_offsets
-from planner.robot import Hexapod
+from planner import Hexapod
 
 
 @pytest.fixture(scope="module")
@@ -91,8 +91,8 @@ def test_unload_blends_the_swing_leg_to_zero_and_keeps_the_sum(controller):
     sums = []
     for step in range(unload.start, unload.start + unload.steps):
         controller.joint_targets(step, after)
-        sums.append(controller._last_forces.sum(axis=0))
-    np.testing.assert_allclose(controller._last_forces, after, atol=1e-12)  # swing leg at zero
+        sums.append(controller.last_forces.sum(axis=0))
+    np.testing.assert_allclose(controller.last_forces, after, atol=1e-12)  # swing leg at zero
     # A blend of two sets is between their sums at every step (balanced sets stay balanced).
     low, high = np.minimum(before.sum(0), after.sum(0)), np.maximum(before.sum(0), after.sum(0))
     assert all(np.all(s >= low - 1e-9) and np.all(s <= high + 1e-9) for s in sums)

@@ -1,8 +1,8 @@
-"""The robot's URDF, generated from :class:`planner.robot.HexapodParams`.
+"""The robot's URDF, generated from :class:`planner.HexapodParams`.
 
 The simulated robot and the planned robot are the same object: every length, mass, limit and the
-hip mounting come from the dataclass, so they cannot drift apart (DESIGN §2). The kinematics match
-``planner.robot`` exactly:
+hip mounting come from the dataclass, so they cannot drift apart. The kinematics match
+``planner.Hexapod`` exactly:
 
 - ``body`` is the base link; its frame is the planner's body frame (origin at the body's centre of
   mass, x toward the right wall, y forward, z up). Its collision shape is a flat cylinder of radius
@@ -28,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.robot import LEG_NAMES, HexapodParams
+from climb_env.errors import InvalidValueError
+from planner import LEG_NAMES, HexapodParams
 
 TOE_MASS_FRACTION = 0.05
 """Share of each leg's mass carried by its toe sphere."""
@@ -69,10 +70,12 @@ class LinkMasses:
 
 
 def link_masses(params: HexapodParams) -> LinkMasses:
-    """The mass split used in the URDF; raises ``ValueError`` when the legs would be massless."""
+    """The mass split used in the URDF; raises :class:`~climb_env.errors.InvalidValueError` (a
+    ``ValueError``) when the legs would be massless."""
     if params.leg_mass <= 0:
-        raise ValueError("the simulator needs massive leg links: set HexapodParams.leg_mass > 0 "
-                         f"(got {params.leg_mass} kg)")
+        raise InvalidValueError("HexapodParams.leg_mass", params.leg_mass, "be positive [kg]", message=(
+            "the simulator needs massive leg links: set HexapodParams.leg_mass > 0 "
+            f"(got {params.leg_mass} kg)"))
     toe = TOE_MASS_FRACTION * params.leg_mass
     lengths = np.array([params.coxa_length, params.femur_length, params.tibia_length])
     coxa, femur, tibia = (params.leg_mass - toe) * lengths / lengths.sum()

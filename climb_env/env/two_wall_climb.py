@@ -1,0 +1,428 @@
+"""``TwoWallClimb-v0``: the hexapod braced between two walls in PyBullet, climbing a planned gait.
+
+The environment executes a :class:`~planner.ClimbPlan` with a :class:`~climb_env.gait.GaitController`
+on a fixed schedule; the agent chooses the **contact forces** the stance toes should exert, which
+the controller turns into servo targets through the stiffness model. The planner's own choice is
+:meth:`TwoWallClimbEnv.expert_action`. Every weight, threshold and range is a field of
+:class:`~climb_env.env.EnvSettings` and a keyword of the constructor.
+
+Action, Box(-1, 1, (18,), float32): the desired force of the wall on each toe in its contact frame,
+leg-major, mapped onto ``normal_force_range`` and ``± tangent_force_max``
+(:mod:`climb_env.env.actions`). A lifted leg's entries are ignored.
+
+Observation, Box(float32, (86,)), in this order:
+
+====  =====  =================================================================================
+ at   size   what
+====  =====  =================================================================================
+  0     3    body position minus the plan's body position at this step, world frame [m]
+  3     3    body orientation error, the vector part of ``R_plan^T R`` (≈ rotation vector) [rad]
+  6     3    body linear velocity, world frame [m/s]
+  9     3    body angular velocity, world frame [rad/s]
+ 12    18    joint angles, leg-major (coxa, femur, tibia) [rad]
+ 30    18    joint velocities [rad/s]
+ 48    18    measured contact force on each toe in its contact frame (n, t1, t2), in robot weights
+ 66     6    toe contact flags (1: touching a wall)
+ 72     6    stance mask (1: the leg's action entries are used)
+ 78     1    progress through the schedule, 0..1
+ 79     7    phase one-hot: unload, retract, move, approach, preload, push, settle
+====  =====  =================================================================================
+
+Reward per step (:mod:`climb_env.env.rewards`): ``reward_progress`` (``progress_reward`` times the
+advance of the measured body along the plan's COM path, as a fraction of it) plus the penalties
+``reward_slip`` (motion of the loaded stance toes, ``slip_penalty``), ``reward_torque`` (servo
+torques above ``torque_soft_limit`` of the limit, ``torque_penalty``) and ``reward_effort`` (squared
+action, ``effort_penalty``); each term is in ``info``. ``info["cost"]`` is 1.0 on a step with a
+safety violation (a loaded stance toe moving more than ``slip_cost`` this step, a servo at its
+torque limit, or measured S_mu < 1 over the loaded stance toes), else 0.0. The episode terminates
+when the robot falls (body ``max_drop`` below plan, tilted more than ``max_tilt``, a loaded stance
+toe slid more than ``max_slip`` since it was loaded, no servo targets, or a non-finite physics
+state) with ``info["termination_reason"]``, or when the plan is complete
+(``info["is_success"] = True``).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from climb_env.env.actions import ACTION_SIZE, ActionMapping
+from climb_env.env.rewards import (
+    ComPath,
+    effort_term,
+    loaded_legs,
+    measured_safety_factors,
+    progress_term,
+    slip_term,
+    step_cost,
+    termination_reason,
+    tilt_angle,
+    torque_excess,
+    torque_term,
+)
+from climb_env.env.settings import EnvSettings
+from climb_env.env.slip import SlipTracker
+from climb_env.errors import InvalidValueError
+from climb_env.gait import PHASES, Command, GaitController, executed_plan
+from climb_env.plan_store import make_plan, shipped_plan
+from climb_env.sim import ClimbSim, Readout
+from planner import N_LEGS, ClimbPlan, ForcePlanner, Hexapod, Stance, Terrain, UnreachableError
+
+OBS_SIZE = 86
+"""Length of the observation (the table of the module docstring)."""
+REWARD_TERMS = ("reward_progress", "reward_slip", "reward_torque", "reward_effort")
+"""The ``info`` keys of the reward's terms, whose sum is the reward."""
+_PHASE_ONE_HOT = dict(zip(PHASES, np.eye(len(PHASES))))
+
+
+def _row_norms(rows: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("ij,ij->i", rows, rows))
+
+
+class TwoWallClimbEnv(gym.Env):
+    """The climbing environment; see the module docstring and the README for the spaces.
+
+    Args:
+        scenario: a built-in scenario name of :mod:`planner.scenarios` (its shipped plan is used)
+            or a :class:`~planner.Terrain` (planned now, 10-60 s).
+        plan: an explicit plan to execute (its terrain is simulated); overrides ``scenario``.
+        rounds: rounds to plan for a custom terrain (default: the fewest the step bounds allow).
+        render_mode: None, ``"rgb_array"`` or ``"human"`` (a PyBullet GUI window).
+        settings: the settings to start from (default :class:`EnvSettings()`).
+        **changes: fields of :class:`EnvSettings` to change, e.g. ``mu=0.8``, ``randomize=True``,
+            ``slip_penalty=50.0``; an unknown name raises ``TypeError`` listing the valid ones.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+
+    def __init__(self, scenario: str | Terrain = "steps", *, plan: ClimbPlan | None = None,
+                 rounds: int | None = None, render_mode: str | None = None,
+                 settings: EnvSettings | None = None, **changes) -> None:
+        if render_mode not in (None, "rgb_array", "human"):
+            raise InvalidValueError("render_mode", render_mode, "be None, 'rgb_array' or 'human'")
+        self.settings = settings = (settings if settings is not None else EnvSettings()).replace(**changes)
+        """The environment's settings, validated (one frozen value)."""
+        self.render_mode = render_mode
+        self.plan = plan = self._plan(scenario, plan, rounds)
+        self.hexapod = Hexapod(plan.params)
+        self.terrain = plan.terrain if settings.mu is None else plan.terrain.with_mu(settings.mu)
+        """The walls simulated when nothing is randomised."""
+        self.force_planner = ForcePlanner(self.hexapod, s_mu=plan.s_mu_target,
+                                          normal_weight=plan.stats.get("normal_weight", 0.1),
+                                          min_s_tau=plan.stats.get("min_s_tau", 1.0),
+                                          min_normal_force=settings.expert_min_normal_force,
+                                          max_normal_force=settings.normal_force_range[1],
+                                          max_tangent_force=settings.tangent_force_max)
+        """The expert: the force planner within the action's box."""
+        self.sim = ClimbSim(self.terrain, plan.params,
+                            time_step=1.0 / (settings.control_hz * settings.substeps),
+                            substeps=settings.substeps, gui=render_mode == "human")
+        self.metadata = {**self.metadata, "render_fps": int(round(settings.control_hz))}
+        self._controllers: dict[float, GaitController] = {}
+        self.controller = self._controller(0.0)
+        """The gait executor of the current episode (its footholds follow a randomised gap)."""
+        self.action_mapping = ActionMapping(settings.normal_force_range, settings.tangent_force_max)
+        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+        self._path = ComPath(plan.com)
+        # The episode, set by reset() and advanced by step().
+        self._step = 0                       # control steps executed
+        self._command: Command | None = None  # the command last executed (the first after reset)
+        self._mu = np.full(N_LEGS, 1.0)      # the walls' friction at the toes (known to the robot)
+        self._payload = 0.0                  # [kg]
+        self._readout: Readout | None = None  # the simulator after the last step
+        self._normal = [0.0] * N_LEGS        # |normal force| per toe [N], plain floats
+        self._tangential = [0.0] * N_LEGS    # |friction force| per toe [N]
+        self._progress = 0.0                 # along the planned COM path, 0..1
+        self._slip = SlipTracker()
+
+    @staticmethod
+    def _plan(scenario, plan: ClimbPlan | None, rounds: int | None) -> ClimbPlan:
+        if plan is None:
+            if isinstance(scenario, Terrain):
+                plan = make_plan(scenario, rounds)
+            elif isinstance(scenario, str):
+                plan = shipped_plan(scenario)
+            else:
+                raise TypeError(f"scenario must be a built-in name or a planner.Terrain, got "
+                                f"{type(scenario).__name__}")
+        if not isinstance(plan, ClimbPlan):
+            raise TypeError(f"plan must be a planner.ClimbPlan, got {type(plan).__name__}")
+        if not plan.found:
+            raise InvalidValueError("plan", plan.status, "be a plan the planner found", message=(
+                f"cannot execute the plan for {plan.terrain.name!r}: {plan.status}: {plan.reason}; "
+                "choose other rounds, walls or friction"))
+        return plan
+
+    # --- episode set-up -------------------------------------------------------------------
+
+    def _controller(self, widen: float) -> GaitController:
+        key = round(widen, 9)
+        if key not in self._controllers:
+            if len(self._controllers) > 8:  # randomised gaps: keep the nominal one and a few more
+                self._controllers = {k: v for k, v in self._controllers.items() if k == 0.0}
+            footholds = executed_plan(self.plan, widen, self.settings.foothold_margin)
+            self._controllers[key] = GaitController(footholds, self.hexapod, self.sim.control_dt,
+                                                    self.settings.timing)
+        return self._controllers[key]
+
+    def _draw(self, bounds) -> float | None:
+        return None if bounds is None else float(self.np_random.uniform(*bounds))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        rand = self.settings.randomize
+        mu, payload = self._draw(rand.mu), self._draw(rand.payload)
+        scale, gap = self._draw(rand.stiffness_scale), self._draw(rand.wall_gap)
+        widen = 0.0 if gap is None else gap / 2
+        if mu is not None:
+            terrain = self.plan.terrain.with_mu(mu)
+        else:
+            terrain = self.terrain
+        if widen != self.sim.widen or terrain is not self.sim.terrain:
+            self.sim.set_terrain(terrain, widen=widen)
+        self._mu = np.array([terrain.region(name).mu for name in self.plan.instant_regions[0]])
+        self._payload = 0.0 if payload is None else payload
+        params = self.plan.params
+        self.sim.set_body_mass(params.body_mass + self._payload)
+        nominal_kp = np.tile(np.asarray(params.joint_stiffness, dtype=float), (N_LEGS, 1))
+        self.sim.set_gains(kp=nominal_kp * (1.0 if scale is None else scale), kd=params.joint_damping)
+        self.controller = self._controller(widen)
+        try:
+            q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))  # IK of the executed toes
+        except UnreachableError as err:
+            warnings.warn(f"the randomised wall gap (+{2 * widen:.4f} m) puts a start toe out of reach "
+                          f"({err}); this episode uses the planned gap", stacklevel=2)
+            self.sim.set_terrain(terrain, widen=0.0)
+            self.controller = self._controller(0.0)
+            q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))
+        plan = self.controller.plan
+        stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool),
+                        self._mu, plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
+                        self._payload)
+        result = self.force_planner.solve(stance)
+        forces = result.forces if result.found else self._fallback_forces(stance)
+        self.controller.reset(forces)
+        first = self.controller.command(0)
+        targets = self.controller.targets_for(0, forces)
+        self.sim.reset(first.com, first.rotation_body_to_world, q0, targets)
+        self._step, self._command = 0, first
+        self._slip.reset(self.sim.toe_positions().ravel().tolist())
+        self._read()
+        self._progress = self._path.progress(self._readout.body.position, self._segment())
+        return self._observation(), self._info(0.0)
+
+    def _fallback_forces(self, stance: Stance) -> np.ndarray:
+        """Each stance toe carries its share of the weight up and pushes 40 N into its wall."""
+        weight = (self.hexapod.params.mass + stance.payload) * self.hexapod.params.gravity
+        legs = stance.in_stance
+        forces = np.zeros((N_LEGS, 3))
+        forces[legs] = 40.0 * stance.normals[legs] + [0.0, 0.0, weight / legs.sum()]
+        return forces
+
+    # --- actions ------------------------------------------------------------------------
+
+    @property
+    def command(self) -> Command | None:
+        """The command of the step last executed (the schedule's first after a reset; None before)."""
+        return self._command
+
+    def action_to_forces(self, action) -> np.ndarray:
+        """The forces an action asks for: wall on toe, world frame, (6, 3) [N].
+
+        Uses the contact frames of the footholds the next step applies it at; entries are clipped
+        to [-1, 1].
+        """
+        values = np.asarray(action, dtype=float).reshape(ACTION_SIZE).tolist()
+        return self.action_mapping.to_forces(values, self._upcoming().frames)
+
+    def forces_to_action(self, forces) -> np.ndarray:
+        """The action asking for ``forces`` (6, 3) [N, world frame], clipped to [-1, 1], (18,) float32."""
+        return self.action_mapping.to_action(forces, self._upcoming().frames)
+
+    def _upcoming(self) -> Command:
+        """The command the next action is applied with (the last one once the schedule is done).
+
+        The expert, the safety filter and the action's frames must use its stance mask, not the
+        one of the step just executed: on the step a leg lifts or lands the two differ.
+        """
+        return self.controller.command(min(self._step, self.controller.n_steps - 1))
+
+    def measured_stance(self) -> Stance:
+        """The stance as measured now: toes, body pose and joint angles from the simulator, with
+        the stance mask and footholds' normals the next action is applied with, and the walls'
+        friction (known to the robot)."""
+        self._require_reset()
+        reading, upcoming = self._readout, self._upcoming()
+        body = reading.body
+        return Stance(reading.toe_positions, upcoming.normals, reading.joint_angles, upcoming.in_stance,
+                      self._mu, body.position, body.rotation_body_to_world, self._payload)
+
+    def expert_action(self) -> np.ndarray:
+        """The force planner's forces at the measured stance, in action units, (18,) float32.
+
+        The planner solves within the action's box (``normal_force_range``,
+        ``tangent_force_max``), so the action is its balanced set exactly. Clipping an unbounded
+        optimum instead (normals up to ≈ 260 N at a six-leg stance) leaves a net force: on angled
+        walls the clipped normals' sideways components no longer cancel the friction that holds
+        the body against them (≈ 25 N at 10 deg), the body drifts along y during the preload and
+        the stance toes slide at the next push.
+
+        When the planner finds none there (or the state is not a valid stance), the plan's forces
+        of the current instant.
+        """
+        self._require_reset()
+        try:
+            result = self.force_planner.solve(self.measured_stance())
+            forces = result.forces if result.found else None
+        except ValueError:  # a non-finite measurement: the episode is ending anyway
+            forces = None
+        if forces is None:
+            forces = self.controller.plan.forces[self._upcoming().instant]
+        return self.forces_to_action(forces)
+
+    # --- stepping -------------------------------------------------------------------------
+
+    def _require_reset(self) -> None:
+        if self._command is None:
+            raise RuntimeError("call reset() before step(), measured_stance() or expert_action()")
+
+    def step(self, action):
+        self._require_reset()
+        values = self.action_mapping.decode(action)
+        step, before = self._step, self._command
+        command = self.controller.command(step)  # _upcoming() while the schedule lasts
+        forces = self.action_mapping.to_forces(values, command.frames)
+        try:
+            targets = self.controller.joint_targets(step, forces, self._readout.body.position - command.com)
+        except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach
+            self._command = command
+            return self._ended(f"kinematics: no servo targets at step {step}: {err}")
+        self.sim.set_joint_targets(targets)
+        self.sim.step()
+        self._command, self._step = command, step + 1
+        if self.render_mode == "human":
+            self.sim.follow_camera()
+        if not self._read():
+            return self._ended("physics: the simulator returned a non-finite state")
+        loaded = loaded_legs(command.in_stance.tolist(), self._normal, self.settings.slip_load)
+        moved, slip = self._slip.hold(loaded, before.in_stance.tolist())
+        reward, reward_info = self._get_rew(values, moved)
+        s_mu, s_tau = self._safety_factors(loaded)
+        cost = step_cost(moved, self.settings.slip_cost, self._readout.peak_torque,
+                         self.hexapod.params.tau_max, s_mu)
+        terminated, success, reason = self._get_termination(slip)
+        info = self._info(cost, reward_info, s_mu, s_tau, reason=reason, success=success, slip=max(slip))
+        return self._observation(), reward, terminated, False, info
+
+    def _get_rew(self, values: list[float], moved: list[float]) -> tuple[float, dict[str, float]]:
+        """The step's reward and its terms, from the action's 18 ``values`` and the loaded stance
+        toes' motion in the step (``moved`` [m]); advances the progress along the COM path."""
+        s, reading = self.settings, self._readout
+        progress = self._path.progress(reading.body.position, self._segment())
+        tau_max = self.hexapod.params.tau_max
+        # The excess is zero unless a servo went above the soft limit: no array arithmetic then.
+        excess = (torque_excess(self.sim.peak_torques, tau_max, s.torque_soft_limit)
+                  if reading.peak_torque / tau_max > s.torque_soft_limit else 0.0)
+        terms = (progress_term(s.progress_reward, progress, self._progress),
+                 slip_term(s.slip_penalty, moved),
+                 torque_term(s.torque_penalty, excess),
+                 effort_term(s.effort_penalty, values, self._command.in_stance.tolist()))
+        self._progress = progress
+        reward = terms[0] + terms[1] + terms[2] + terms[3]
+        return float(reward), dict(zip(REWARD_TERMS, terms))
+
+    def _get_termination(self, slip: list[float]) -> tuple[bool, bool, str]:
+        """(terminated, success, reason) after a step, from the loaded stance toes' ``slip`` [m]."""
+        s, command, body = self.settings, self._command, self._readout.body
+        tilt = tilt_angle(command.rotation_body_to_world, body.rotation_body_to_world)
+        reason = termination_reason(command.com[2] - body.position[2], tilt, slip, s.max_drop, s.max_tilt,
+                                    s.max_slip)
+        success = not reason and self._step >= self.controller.n_steps
+        if success:
+            reason = "success: the plan is complete"
+        return bool(reason), success, reason
+
+    def _ended(self, reason: str):
+        """The step's return when it failed before its measurements (no reward, cost 1)."""
+        return self._observation(safe=True), 0.0, True, False, self._info(1.0, reason=reason)
+
+    # --- measurements -------------------------------------------------------------------
+
+    def _read(self) -> bool:
+        """Read the simulator after a step; False when its state is not finite (a blow-up).
+
+        Besides the readout, measures the magnitudes of each toe's normal and friction forces and
+        of its motions for the slip bookkeeping, all in one row-norm computation.
+        """
+        reading = self._readout = self.sim.readout()
+        toes = reading.toe_positions.ravel().tolist()
+        offsets = np.array(self._slip.offsets(toes)).reshape(2 * N_LEGS, 3)
+        norms = _row_norms(np.concatenate((reading.contacts.normal, reading.contacts.friction,
+                                           offsets))).tolist()
+        self._normal, self._tangential = norms[:N_LEGS], norms[N_LEGS:2 * N_LEGS]
+        self._slip.measured(toes, norms[2 * N_LEGS:3 * N_LEGS], norms[3 * N_LEGS:])
+        return reading.finite
+
+    def _safety_factors(self, legs: list[bool]) -> tuple[float, float]:
+        """Measured S_mu over the loaded stance toes ``legs`` (6 bools) and S_tau over every servo."""
+        return measured_safety_factors(legs, self._mu.tolist(), self._normal, self._tangential,
+                                       self._readout.peak_torque, self.hexapod.params.tau_max)
+
+    def _segment(self) -> int:
+        """The segment of the planned COM path the current instant's round climbs."""
+        return int(self.plan.instant_round[self._command.instant]) - 1
+
+    def _observation(self, safe: bool = False) -> np.ndarray:
+        command, reading = self._command, self._readout
+        body = reading.body
+        # The vector part of R_plan^T R, from its entries as plain floats.
+        (_, r01, r02), (r10, _, r12), (r20, r21, _) = (
+            command.rotation_body_to_world.T @ body.rotation_body_to_world).tolist()
+        local = np.einsum("lij,lj->li", command.frames, reading.contacts.forces)
+        # One concatenation (the table of the module docstring, in order) instead of a slice
+        # assignment per entry, cast to float32 as it goes (after nan_to_num when safe).
+        obs = np.concatenate((
+            body.position - command.com,
+            (0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)),
+            body.linear_velocity, body.angular_velocity, reading.joint_angles, reading.joint_velocities,
+            local / self.hexapod.params.weight,
+            reading.contacts.in_contact,
+            self._upcoming().in_stance,  # the legs whose entries the next action uses
+            (self._step / self.controller.n_steps,),
+            _PHASE_ONE_HOT[command.phase]), axis=None, dtype=np.float64 if safe else np.float32)
+        if safe:
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
+        return obs
+
+    def _info(self, cost: float, terms: dict[str, float] | None = None, s_mu: float | None = None,
+              s_tau: float | None = None, *, reason: str = "", success: bool = False,
+              slip: float = 0.0) -> dict:
+        if s_mu is None:
+            loaded = loaded_legs(self._command.in_stance.tolist(), self._normal, self.settings.slip_load)
+            s_mu, s_tau = self._safety_factors(loaded)
+        if terms is None:
+            terms = dict.fromkeys(REWARD_TERMS, 0.0)
+        info = {**terms, "cost": cost, "s_mu": s_mu, "s_tau": s_tau,
+                "instant": self._command.instant, "phase": self._command.phase,
+                "progress": self._progress, "slip": slip, "max_slip": self._slip.max_slip,
+                "is_success": success}
+        if reason:
+            info["termination_reason"] = reason
+        return info
+
+    # --- rendering and lifetime --------------------------------------------------------
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self.sim.render()
+        if self.render_mode == "human":
+            self.sim.follow_camera()
+        return None
+
+    def close(self) -> None:
+        if getattr(self, "sim", None) is not None:
+            self.sim.close()
