@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import gymnasium as gym
-import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
-
-from planner.climb import ClimbPlan
 
 ENV_ID = "TwoWallClimb-v0"
 
@@ -53,26 +49,6 @@ class EnvConfig:
         return EnvConfig(**{**asdict(self), **changes})
 
 
-_PER_POSTURE = ("com", "rpy", "toes", "regions")
-_PER_INSTANT = ("instant_round", "instant_leg", "instant_kind", "instant_com", "instant_rpy", "instant_toes",
-                "in_stance", "instant_regions", "joint_angles", "normals", "mu", "forces", "torques",
-                "joint_targets", "s_mu", "s_tau", "mu_c_per_leg", "tau_c_per_leg", "instant_found")
-
-
-def first_rounds(plan: ClimbPlan, rounds: int) -> ClimbPlan:
-    """The plan cut after its first ``rounds`` rounds (postures 0..rounds and their instants)."""
-    if not 1 <= rounds <= plan.rounds:
-        raise ValueError(f"rounds must be in [1, {plan.rounds}] for this plan, got {rounds}")
-    keep = np.flatnonzero(np.asarray(plan.instant_round) <= rounds)
-    changes = {}
-    for name in _PER_POSTURE:
-        changes[name] = getattr(plan, name)[:rounds + 1]
-    for name in _PER_INSTANT:
-        value = getattr(plan, name)
-        changes[name] = value[keep] if isinstance(value, np.ndarray) else tuple(value[i] for i in keep)
-    return dataclasses.replace(plan, **changes)
-
-
 def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
     """One environment as ``config`` says (``import climb_env`` registers it)."""
     from climb_env import SafetyFilter, shipped_plan  # importing climb_env registers TwoWallClimb-v0
@@ -80,7 +56,7 @@ def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
     kwargs = {"scenario": config.scenario, "mu": config.mu, "randomize": config.randomize,
               "render_mode": render_mode}
     if config.rounds is not None:
-        kwargs["plan"] = first_rounds(shipped_plan(config.scenario), config.rounds)
+        kwargs["plan"] = shipped_plan(config.scenario).first_rounds(config.rounds)
     if config.max_episode_steps is not None:
         kwargs["max_episode_steps"] = config.max_episode_steps
     env = gym.make(ENV_ID, **kwargs)

@@ -14,7 +14,8 @@ import time
 
 import numpy as np
 
-from planner.feasibility import feasibility_grid, parse_range
+from planner import feasibility_grid
+from planner.feasibility import parse_range
 
 
 def main() -> None:

@@ -23,7 +23,7 @@ def make_plans(args: argparse.Namespace) -> int:
     plans = make_plans(args.scenario or None)
     for name, plan in plans.items():
         print(f"{name}: {plan.rounds} rounds, {plan.n_instants} instants, "
-              f"posture {plan.stats['posture_time']:.1f} s -> {PLAN_DIR / (name + '.json')}")
+              f"posture {plan.statistics.posture_time:.1f} s -> {PLAN_DIR / (name + '.json')}")
     return 0
 
 

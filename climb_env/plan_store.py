@@ -16,8 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from climb_env.errors import InvalidValueError
-from planner import ClimbPlan, Hexapod, PosturePlanner, Terrain, plan_climb, scenarios
-from planner.posture import StepBounds  # not exported by planner's __init__
+from planner import ClimbPlan, Hexapod, PostureSettings, StepBounds, Terrain, plan_climb, scenarios
 
 PLAN_DIR = Path(__file__).parent / "plans"
 """Folder of the shipped plans."""
@@ -42,8 +41,7 @@ def make_plan(terrain: Terrain, rounds: int | None = None, hexapod: Hexapod | No
     """Plan a climb on ``terrain`` with the planner's defaults (posture MICP by SCIP, then forces)."""
     hexapod = hexapod if hexapod is not None else Hexapod()
     rounds = rounds if rounds is not None else default_rounds(terrain)
-    return plan_climb(terrain, rounds, hexapod=hexapod, posture_planner=PosturePlanner(hexapod.params),
-                      time_limit=time_limit)
+    return plan_climb(terrain, rounds, hexapod=hexapod, posture=PostureSettings(time_limit=time_limit))
 
 
 def shipped_plan(name: str) -> ClimbPlan:

@@ -43,9 +43,7 @@ import gymnasium as gym
 import numpy as np
 
 from climb_env.errors import InvalidActionError, InvalidValueError
-from planner import ForceProjector, ProjectionResult
-from planner.force import DEFAULT_S_MU  # not exported by planner's __init__
-from planner.projection import DEFAULT_MIN_NORMAL_FORCE  # not exported by planner's __init__
+from planner import DEFAULT_MIN_NORMAL_FORCE, DEFAULT_S_MU, ForceProjector, ProjectionResult
 
 logger = logging.getLogger(__name__)
 

@@ -16,6 +16,7 @@ from planner.errors import (
     UnreachableError,
     checked_array,
 )
+from planner.feasibility import FeasibilityGrid, feasibility_grid
 from planner.force import (
     DEFAULT_MIN_NORMAL_FORCE,
     DEFAULT_S_MU,
@@ -58,12 +59,12 @@ from planner.terrain import Box, ContactRegion, Terrain, scenarios
 
 __all__ = [
     "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "LEFT_LEGS", "LEG_NAMES", "N_LEGS", "RIGHT_LEGS", "Box",
-    "ClimbPlan", "ContactRegion", "ForcePlanner", "ForceProjector", "ForceResult", "ForceSettings",
-    "Hexapod", "HexapodParams", "Instant", "InvalidInputError", "PlanStatistics", "PlannerError",
-    "PosturePlan", "PosturePlanner", "PostureSettings", "PostureWeights", "ProjectionResult",
-    "SafetyFactors", "SolverUnavailableError", "Stance", "StanceMatrices", "Status", "StepBounds",
-    "Terrain", "UnreachableError", "checked_array", "contact_frames", "critical_friction",
-    "friction_margin", "gait_instants", "joint_targets", "joint_torques", "linearized_rotation",
-    "nearest_footholds", "nominal_stance", "plan_climb", "project_forces", "replan_forces",
-    "rotation_matrix", "safety_factors", "scenarios", "skew", "wall_of",
+    "ClimbPlan", "ContactRegion", "FeasibilityGrid", "ForcePlanner", "ForceProjector", "ForceResult",
+    "ForceSettings", "Hexapod", "HexapodParams", "Instant", "InvalidInputError", "PlanStatistics",
+    "PlannerError", "PosturePlan", "PosturePlanner", "PostureSettings", "PostureWeights",
+    "ProjectionResult", "SafetyFactors", "SolverUnavailableError", "Stance", "StanceMatrices", "Status",
+    "StepBounds", "Terrain", "UnreachableError", "checked_array", "contact_frames", "critical_friction",
+    "feasibility_grid", "friction_margin", "gait_instants", "joint_targets", "joint_torques",
+    "linearized_rotation", "nearest_footholds", "nominal_stance", "plan_climb", "project_forces",
+    "replan_forces", "rotation_matrix", "safety_factors", "scenarios", "skew", "wall_of",
 ]

@@ -12,6 +12,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from planner import friction_margin
+
 # --- what the step measured ---------------------------------------------------------------------
 
 
@@ -24,12 +26,13 @@ def loaded_legs(in_stance: Sequence[bool], normal: Sequence[float], slip_load: f
 def measured_safety_factors(legs: Sequence[bool], mu: Sequence[float], normal: Sequence[float],
                             tangential: Sequence[float], peak_torque: float,
                             tau_max: float) -> tuple[float, float]:
-    """Measured S_mu, ``min mu n / |f_t|`` over the toes ``legs`` (0 when there is none), and S_tau,
+    """Measured S_mu, eq. 7 (:func:`planner.friction_margin`) over the toes ``legs`` (0 when there is
+    none), and S_tau,
     ``tau_max / peak_torque`` over every servo (the torques actually applied); both capped at 1e3.
 
     ``normal`` and ``tangential`` are the magnitudes of each toe's normal and friction force [N],
     ``peak_torque`` the largest |torque| of the step [N m]."""
-    ratios = [m * n / max(t, 1e-12) for used, m, n, t in zip(legs, mu, normal, tangential) if used]
+    ratios = [friction_margin(m, n, t) for used, m, n, t in zip(legs, mu, normal, tangential) if used]
     s_mu = min(min(ratios), 1e3) if ratios else 0.0
     s_tau = min(tau_max / peak_torque, 1e3) if peak_torque > 0 else 1e3
     return s_mu, s_tau

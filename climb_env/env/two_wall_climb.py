@@ -43,6 +43,7 @@ state) with ``info["termination_reason"]``, or when the plan is complete
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import gymnasium as gym
@@ -110,13 +111,10 @@ class TwoWallClimbEnv(gym.Env):
         self.hexapod = Hexapod(plan.params)
         self.terrain = plan.terrain if settings.mu is None else plan.terrain.with_mu(settings.mu)
         """The walls simulated when nothing is randomised."""
-        self.force_planner = ForcePlanner(self.hexapod, s_mu=plan.s_mu_target,
-                                          normal_weight=plan.stats.get("normal_weight", 0.1),
-                                          min_s_tau=plan.stats.get("min_s_tau", 1.0),
-                                          min_normal_force=settings.expert_min_normal_force,
-                                          max_normal_force=settings.normal_force_range[1],
-                                          max_tangent_force=settings.tangent_force_max)
-        """The expert: the force planner within the action's box."""
+        self.force_planner = ForcePlanner(self.hexapod, dataclasses.replace(
+            plan.force_settings, min_normal_force=settings.expert_min_normal_force,
+            max_normal_force=settings.normal_force_range[1], max_tangent_force=settings.tangent_force_max))
+        """The expert: the plan's force planner, within the action's box."""
         self.sim = ClimbSim(self.terrain, plan.params,
                             time_step=1.0 / (settings.control_hz * settings.substeps),
                             substeps=settings.substeps, gui=render_mode == "human")

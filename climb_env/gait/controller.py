@@ -29,7 +29,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from climb_env.errors import InvalidValueError
-from planner import N_LEGS, ClimbPlan, Hexapod, UnreachableError, contact_frames, rotation_matrix
+from planner import (
+    N_LEGS,
+    ClimbPlan,
+    Hexapod,
+    UnreachableError,
+    contact_frames,
+    joint_targets,
+    joint_torques,
+    rotation_matrix,
+)
 
 PHASES = ("unload", "retract", "move", "approach", "preload", "push", "settle")
 """The phases of the schedule; ``Command.phase`` is one of them."""
@@ -143,7 +152,6 @@ class GaitController:
         self.hexapod = hexapod
         self.control_dt = float(control_dt)
         self.timing = timing if timing is not None else GaitTiming()
-        self._inverse_gains = 1.0 / np.asarray(hexapod.params.joint_stiffness, dtype=float)
         self._rotations = np.array([rotation_matrix(rpy) for rpy in plan.instant_rpy])
         self.segments = self._schedule()
         self.n_steps = self.segments[-1].start + self.segments[-1].steps
@@ -293,5 +301,4 @@ class GaitController:
         """``IK(toe - com) - k^-1 J^T f`` at the planned pose of ``step`` for ``forces`` (6, 3) [N]
         as given (no blend, no state), (6, 3) [rad]."""
         _, q, jacobians = self._kinematics(step)
-        torques = np.einsum("lji,lj->li", jacobians, np.asarray(forces, dtype=float))
-        return q - torques * self._inverse_gains
+        return joint_targets(q, joint_torques(jacobians, forces), self.hexapod.params.joint_stiffness)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from climb_env.env import TwoWallClimbEnv
-from planner import ClimbPlan
+from planner import ClimbPlan, critical_friction
 
 
 def simulate_against_plan(env: TwoWallClimbEnv, seed: int = 0) -> dict:
@@ -33,7 +33,8 @@ def simulate_against_plan(env: TwoWallClimbEnv, seed: int = 0) -> dict:
         normal = contacts.normal_magnitude
         loaded = command.in_stance & (normal >= env.settings.slip_load)
         mu_c = np.full(6, np.nan)
-        mu_c[loaded] = np.linalg.norm(contacts.friction[loaded], axis=1) / normal[loaded]
+        friction = np.linalg.norm(contacts.friction, axis=1)
+        mu_c[loaded] = [critical_friction(n, t) for n, t in zip(normal[loaded], friction[loaded])]
         rows["time_index"].append(command.instant - 0.5 + (command.step - first + 1) / (last - first))
         rows["tau_c"].append(env.sim.peak_torques.max(axis=1))
         rows["mu_c"].append(mu_c)
@@ -98,7 +99,7 @@ def plot_against_plan(plan: ClimbPlan, record: dict, path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from planner.plots import plot_safety_curves  # not exported by planner's __init__ (matplotlib)
+    from planner.plots import plot_safety_curves  # imports matplotlib: only when plotting
 
     fig, axes = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
     plot_safety_curves(plan, axes, simulated=record)

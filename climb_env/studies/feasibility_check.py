@@ -19,14 +19,8 @@ import numpy as np
 from tqdm import tqdm
 
 from climb_env.env import TwoWallClimbEnv
-from planner import ClimbPlan, plan_climb, replan_forces, scenarios
-from planner.feasibility import (  # not exported by planner's __init__
-    FORCE_FAILURE,
-    KINEMATIC_FAILURE,
-    LABELS,
-    SUCCESS,
-    FeasibilityGrid,
-)
+from planner import ClimbPlan, FeasibilityGrid, plan_climb, replan_forces, scenarios
+from planner.feasibility import FORCE_FAILURE, KINEMATIC_FAILURE, LABELS, SUCCESS
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,7 @@ import pytest
 
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
 from climb_env import OBS_SIZE, REWARD_TERMS, TwoWallClimbEnv
-from planner import scenarios
-from planner.socp import StanceMatrices  # not exported by planner's __init__
+from planner import StanceMatrices, scenarios
 
 
 def run_expert(env, max_steps: int = 100_000) -> dict:

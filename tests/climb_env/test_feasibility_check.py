@@ -29,7 +29,7 @@ def test_the_expert_climbs_angled_walls_with_a_short_plan(alpha):
 
 def test_validate_feasibility_command_prints_the_agreement(capsys, tmp_path):
     from climb_env.__main__ import main
-    from planner.feasibility import feasibility_grid
+    from planner import feasibility_grid
 
     grid = feasibility_grid([0.0], [0.3, 1.0], rounds=1, climb=0.1, processes=1, progress=False)
     grid.save(tmp_path / "grid.json")

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from climb_env.plan_store import default_rounds, make_plan, plan_path, shipped_plan
-from planner import ClimbPlan, ForcePlanner, Hexapod, HexapodParams, scenarios
-from planner.gait import gait_instants  # not exported by planner's __init__
+from planner import ClimbPlan, ForcePlanner, Hexapod, HexapodParams, gait_instants, scenarios
 
 
 @pytest.mark.parametrize("name", sorted(scenarios.BUILT_IN))
@@ -28,10 +27,9 @@ def test_force_stage_reproduces_the_shipped_plan(name):
     run ``python -m climb_env make-plans``)."""
     plan = shipped_plan(name)
     hexapod = Hexapod(plan.params)
-    instants = gait_instants(plan.com, plan.rpy, plan.toes, plan.regions, plan.interleaved)
+    instants = gait_instants(plan.com, plan.rpy, plan.toes, plan.regions, plan.posture_settings.interleaved)
     assert [i.kind for i in instants] == list(plan.instant_kind)
-    planner = ForcePlanner(hexapod, s_mu=plan.s_mu_target, normal_weight=plan.stats["normal_weight"],
-                           min_s_tau=plan.stats["min_s_tau"])
+    planner = ForcePlanner(hexapod, plan.force_settings)
     weight = plan.params.weight
     for k, instant in enumerate(instants):
         np.testing.assert_allclose(instant.toes, plan.instant_toes[k], atol=1e-12)

@@ -4,7 +4,7 @@ import pytest
 
 from agents import EnvConfig, RandomAgent, evaluate
 from climb_env import SafetyFilter  # importing climb_env registers TwoWallClimb-v0
-from planner import ForcePlanner, PlannerError, safety_factors
+from planner import ForcePlanner, ForceSettings, PlannerError, safety_factors
 
 
 @pytest.fixture
@@ -19,7 +19,7 @@ def check_safe(env, forces, s_mu, s_tau, min_normal):
     base = env.unwrapped
     stance = base.measured_stance()
     legs = stance.legs
-    load = stance.load(base.hexapod)
+    load = stance.external_wrench(base.hexapod)
     weight = -load[2]
     f = forces[legs]
     np.testing.assert_allclose(f.sum(axis=0), -load[:3], atol=1e-3 * weight)
@@ -70,7 +70,8 @@ def test_safe_proposal_passes_unchanged(env):
     filt.reset(seed=0)
     base = env.unwrapped
     stance = base.measured_stance()
-    safe_forces = ForcePlanner(base.hexapod, s_mu=2.2, min_normal_force=5.0).solve(stance).forces
+    margin = ForceSettings(s_mu=2.2, min_normal_force=5.0)
+    safe_forces = ForcePlanner(base.hexapod, margin).solve(stance).forces
     proposal = base.forces_to_action(safe_forces)
     filtered = filt.action(proposal)
     np.testing.assert_allclose(filtered, proposal, atol=1e-4)
