@@ -107,6 +107,19 @@ class EnvSettings:
     """What each reset draws: False (nothing), True (the default :class:`Randomization` ranges),
     a dict of some of its fields, or a :class:`Randomization`; stored as a Randomization."""
 
+    # --- how the commanded forces are realised (docs/ARCHITECTURE.md, Executed safety) --------
+    measured_footholds: bool = True
+    """Servo targets reach for where each toe on the wall stands, as measured, instead of where it
+    was planned (:class:`climb_env.gait.GaitController`). Off, a few millimetres between the two
+    put the internal forces anywhere: up to twice the commanded normal force on some toe."""
+    gravity_compensation: bool = True
+    """Servo set-points also hold each leg's own weight (the force model's legs are massless);
+    off, the toes push up by the legs' weight and the body sits millimetres off its plan."""
+    acceleration_feedforward: bool = True
+    """The expert's and the safety filter's forces also accelerate the body along its planned
+    path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
+    push and the legs' restoring forces squeeze unevenly."""
+
     # --- the action --------------------------------------------------------------------------
     normal_force_range: tuple[float, float] = (0.0, 160.0)
     """Normal force an action entry of -1 and +1 asks for [N]. The plans mostly stay below

@@ -67,7 +67,7 @@ from climb_env.env.rewards import (
 from climb_env.env.settings import EnvSettings
 from climb_env.env.slip import SlipTracker
 from climb_env.errors import InvalidValueError
-from climb_env.gait import PHASES, Command, GaitController, executed_plan
+from climb_env.gait import PHASES, Command, GaitController, MeasuredFootholds, executed_plan
 from climb_env.plan_store import make_plan, shipped_plan
 from climb_env.sim import ClimbSim, Readout
 from planner import N_LEGS, ClimbPlan, ForcePlanner, Hexapod, Stance, Terrain, UnreachableError
@@ -136,6 +136,7 @@ class TwoWallClimbEnv(gym.Env):
         self._tangential = [0.0] * N_LEGS    # |friction force| per toe [N]
         self._progress = 0.0                 # along the planned COM path, 0..1
         self._slip = SlipTracker()
+        self._footholds = MeasuredFootholds(settings.slip_load)
 
     @staticmethod
     def _plan(scenario, plan: ClimbPlan | None, rounds: int | None) -> ClimbPlan:
@@ -164,7 +165,7 @@ class TwoWallClimbEnv(gym.Env):
                 self._controllers = {k: v for k, v in self._controllers.items() if k == 0.0}
             footholds = executed_plan(self.plan, widen, self.settings.foothold_margin)
             self._controllers[key] = GaitController(footholds, self.hexapod, self.sim.control_dt,
-                                                    self.settings.timing)
+                                                    self.settings.timing, self.settings.gravity_compensation)
         return self._controllers[key]
 
     def _draw(self, bounds) -> float | None:
@@ -190,13 +191,13 @@ class TwoWallClimbEnv(gym.Env):
         self.sim.set_gains(kp=nominal_kp * (1.0 if scale is None else scale), kd=params.joint_damping)
         self.controller = self._controller(widen)
         try:
-            q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))  # IK of the executed toes
+            q0 = self.controller.joint_angles(0)  # IK of the executed toes
         except UnreachableError as err:
             warnings.warn(f"the randomised wall gap (+{2 * widen:.4f} m) puts a start toe out of reach "
                           f"({err}); this episode uses the planned gap", stacklevel=2)
             self.sim.set_terrain(terrain, widen=0.0)
             self.controller = self._controller(0.0)
-            q0 = self.controller.targets_for(0, np.zeros((N_LEGS, 3)))
+            q0 = self.controller.joint_angles(0)
         plan = self.controller.plan
         stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool),
                         self._mu, plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
@@ -208,7 +209,9 @@ class TwoWallClimbEnv(gym.Env):
         targets = self.controller.targets_for(0, forces)
         self.sim.reset(first.com, first.rotation_body_to_world, q0, targets)
         self._step, self._command = 0, first
-        self._slip.reset(self.sim.toe_positions().ravel().tolist())
+        toes = self.sim.toe_positions()
+        self._slip.reset(toes.ravel().tolist())
+        self._footholds.reset(toes)
         self._read()
         self._progress = self._path.progress(self._readout.body.position, self._segment())
         return self._observation(), self._info(0.0)
@@ -251,13 +254,16 @@ class TwoWallClimbEnv(gym.Env):
 
     def measured_stance(self) -> Stance:
         """The stance as measured now: toes, body pose and joint angles from the simulator, with
-        the stance mask and footholds' normals the next action is applied with, and the walls'
-        friction (known to the robot)."""
+        the stance mask and footholds' normals the next action is applied with, the walls'
+        friction (known to the robot) and, with ``acceleration_feedforward``, the planned body's
+        acceleration (its inertial load ``m a`` joins gravity's)."""
         self._require_reset()
         reading, upcoming = self._readout, self._upcoming()
         body = reading.body
+        acceleration = (self.controller.planned_acceleration(upcoming.step)
+                        if self.settings.acceleration_feedforward else None)
         return Stance(reading.toe_positions, upcoming.normals, reading.joint_angles, upcoming.in_stance,
-                      self._mu, body.position, body.rotation_body_to_world, self._payload)
+                      self._mu, body.position, body.rotation_body_to_world, self._payload, acceleration)
 
     def expert_action(self) -> np.ndarray:
         """The force planner's forces at the measured stance, in action units, (18,) float32.
@@ -294,8 +300,10 @@ class TwoWallClimbEnv(gym.Env):
         step, before = self._step, self._command
         command = self.controller.command(step)  # _upcoming() while the schedule lasts
         forces = self.action_mapping.to_forces(values, command.frames)
+        footholds = self._footholds.positions if self.settings.measured_footholds else None
         try:
-            targets = self.controller.joint_targets(step, forces, self._readout.body.position - command.com)
+            targets = self.controller.joint_targets(step, forces, self._readout.body.position - command.com,
+                                                    footholds)
         except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach
             self._command = command
             return self._ended(f"kinematics: no servo targets at step {step}: {err}")
@@ -306,6 +314,8 @@ class TwoWallClimbEnv(gym.Env):
             self.sim.follow_camera()
         if not self._read():
             return self._ended("physics: the simulator returned a non-finite state")
+        self._footholds.update(command.swing_leg, command.phase, command.in_stance,
+                               self._readout.toe_positions, self._normal)
         loaded = loaded_legs(command.in_stance.tolist(), self._normal, self.settings.slip_load)
         moved, slip = self._slip.hold(loaded, before.in_stance.tolist())
         reward, reward_info = self._get_rew(values, moved)

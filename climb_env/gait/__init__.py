@@ -2,7 +2,7 @@
 footholds as executed."""
 
 from climb_env.gait.controller import PHASES, SWING_PHASES, Command, GaitController, GaitTiming, Segment
-from climb_env.gait.footholds import FOOTHOLD_MARGIN, executed_plan
+from climb_env.gait.footholds import FOOTHOLD_MARGIN, MeasuredFootholds, executed_plan
 
-__all__ = ["FOOTHOLD_MARGIN", "PHASES", "SWING_PHASES", "Command", "GaitController", "GaitTiming", "Segment",
-           "executed_plan"]
+__all__ = ["FOOTHOLD_MARGIN", "PHASES", "SWING_PHASES", "Command", "GaitController", "GaitTiming",
+           "MeasuredFootholds", "Segment", "executed_plan"]

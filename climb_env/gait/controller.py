@@ -13,13 +13,24 @@ fills in the motion between them, on a fixed schedule of control steps:
 * ``settle`` holds the last pose for a moment at the end.
 
 Commanded contact forces become servo targets through the stiffness model (the paper's δ_wall
-commands; see docs/ARCHITECTURE.md, Model): ``q_des = IK(toe - com) - k^-1 J^T f``, with the planned toe, the
-*planned* body pose at that step (so the legs' stiffness pulls the body back to the plan) and
-``f`` the force the wall should exert on the toe. The stance legs' forces come from outside (the
-environment's action). The blends matter: with soft legs pressing on rigid walls, an unbalanced
-set of commanded forces (a swing leg ramping alone while the others already carry the load
-without it) moves the body until the forces balance, and the toes with the least load come off
-the walls. A blend of two balanced sets is balanced at every step.
+commands; see docs/ARCHITECTURE.md, From a terrain to a motor command):
+``q_des = q - k^-1 (J^T f + tau_g)`` (:func:`planner.joint_targets`), with ``q`` the IK of the toe
+relative to the *planned* body pose at that step (so the legs' stiffness pulls the body back to
+the plan), ``J`` the Jacobian there, ``f`` the force the wall should exert on the toe and
+``tau_g`` the torque of the leg's own weight (:meth:`planner.Hexapod.gravity_torques`), which the
+force model, with its massless legs, leaves out. The stance legs' forces come from outside (the
+environment's action).
+
+Where a toe stands matters as much: a toe's target is where it actually stands on the wall when
+the caller passes the measured ``footholds``, not where it was planned. With a few millimetres
+between the two, the legs' stiffness (1e4-1e5 N/m) puts internal (squeeze) forces anywhere, up
+to twice the commanded normal force on some toe; the body's position error stays a common motion
+of all legs, which only pulls the body back to its plan.
+
+The blends matter too: with soft legs pressing on rigid walls, an unbalanced set of commanded
+forces (a swing leg ramping alone while the others already carry the load without it) moves the
+body until the forces balance, and the toes with the least load come off the walls. A blend of
+two balanced sets is balanced at every step.
 """
 
 from __future__ import annotations
@@ -142,7 +153,7 @@ class GaitController:
     """
 
     def __init__(self, plan: ClimbPlan, hexapod: Hexapod, control_dt: float,
-                 timing: GaitTiming | None = None) -> None:
+                 timing: GaitTiming | None = None, gravity_compensation: bool = True) -> None:
         if plan.n_instants == 0:
             raise InvalidValueError("plan", plan.status, "have gait instants to execute", message=(
                 f"the plan has no gait instants to execute (status {plan.status}: {plan.reason})"))
@@ -152,6 +163,8 @@ class GaitController:
         self.hexapod = hexapod
         self.control_dt = float(control_dt)
         self.timing = timing if timing is not None else GaitTiming()
+        self.gravity_compensation = bool(gravity_compensation)
+        """Whether the set-points also hold each leg's own weight (module docstring)."""
         self._rotations = np.array([rotation_matrix(rpy) for rpy in plan.instant_rpy])
         self.segments = self._schedule()
         self.n_steps = self.segments[-1].start + self.segments[-1].steps
@@ -159,6 +172,7 @@ class GaitController:
         self._segment_of_step = np.concatenate([np.full(s.steps, i) for i, s in enumerate(self.segments)])
         self._cache: dict[int, tuple[Command, np.ndarray, np.ndarray]] = {}
         self._swing_inverse: dict[int, np.ndarray] = {}  # inverse Jacobian of the swing leg per step
+        self._gravity: dict[int, np.ndarray] = {}  # the legs' gravity torques at each step's pose
         self.reset(np.zeros((N_LEGS, 3)))
 
     # --- the schedule -------------------------------------------------------------------
@@ -202,6 +216,11 @@ class GaitController:
     def command(self, step: int) -> Command:
         """The planned pose and phase at control step ``step`` (0 <= step < n_steps)."""
         return self._kinematics(step)[0]
+
+    def joint_angles(self, step: int) -> np.ndarray:
+        """The joint angles that put the planned toes of ``step`` at its planned body pose (IK),
+        (6, 3) [rad]."""
+        return self._kinematics(step)[1].copy()
 
     def _kinematics(self, step: int) -> tuple[Command, np.ndarray, np.ndarray]:
         cached = self._cache.get(step)
@@ -267,7 +286,7 @@ class GaitController:
             return above_end + s * (end - above_end)
         return end  # preload
 
-    def joint_targets(self, step: int, forces, body_error=None) -> np.ndarray:
+    def joint_targets(self, step: int, forces, body_error=None, footholds=None) -> np.ndarray:
         """Servo targets at ``step`` realising ``forces`` (6, 3) [N, wall on toe, world frame] at the
         stance legs (a lifted leg's row is ignored: it exerts none). During ``unload`` and
         ``preload`` the commanded forces blend from those of the phase's first step to ``forces``
@@ -276,7 +295,12 @@ class GaitController:
         ``body_error`` (3,) [m], the measured minus the planned body position, moves the swing
         leg's target so that its toe follows its path in the world, not relative to the planned
         body: otherwise each new foothold lands off by the body's error, the next equilibrium
-        sits further off, and the error grows round after round. Returns (6, 3) [rad]."""
+        sits further off, and the error grows round after round.
+
+        ``footholds`` (6, 3) [m, world frame], where each toe on the wall stands as measured (NaN
+        rows: not known, the plan's), replaces the planned toes of the legs on the wall: the
+        stance legs, the swing leg while it unloads, and while it preloads blending from its
+        planned foothold to the measured one. Returns (6, 3) [rad]."""
         command = self.command(step)
         forces = np.where(command.in_stance[:, None], np.asarray(forces, dtype=float), 0.0)  # a new array
         if command.phase in ("unload", "preload"):
@@ -286,7 +310,7 @@ class GaitController:
             s = _smooth(command.phase_fraction)
             forces = self._blend_from + s * (forces - self._blend_from)
         self._last_forces = forces
-        targets = self.targets_for(step, forces)
+        targets = self.targets_for(step, forces, self._standing_toes(command, footholds))
         if body_error is not None and command.swing_leg >= 0 and command.phase != "unload":
             # Off the wall the toe follows its path in the world; once on it (preload), the
             # correction fades out so that the leg joins the others' stiffness reference smoothly.
@@ -297,8 +321,56 @@ class GaitController:
             targets[leg] -= fade * (inverse @ np.asarray(body_error, dtype=float))
         return targets
 
-    def targets_for(self, step: int, forces) -> np.ndarray:
-        """``IK(toe - com) - k^-1 J^T f`` at the planned pose of ``step`` for ``forces`` (6, 3) [N]
-        as given (no blend, no state), (6, 3) [rad]."""
-        _, q, jacobians = self._kinematics(step)
-        return joint_targets(q, joint_torques(jacobians, forces), self.hexapod.params.joint_stiffness)
+    def _standing_toes(self, command: Command, footholds) -> dict[int, np.ndarray] | None:
+        """The toe targets that replace the plan's for the legs on the wall ({leg: (3,) [m]})."""
+        if footholds is None:
+            return None
+        footholds = np.asarray(footholds, dtype=float)
+        on_wall = command.in_stance.copy()
+        swing, phase = command.swing_leg, command.phase
+        if swing >= 0:
+            on_wall[swing] = phase in ("unload", "preload")
+        toes = {}
+        for leg in np.flatnonzero(on_wall).tolist():
+            if not np.all(np.isfinite(footholds[leg])):
+                continue
+            target = footholds[leg]
+            if leg == swing and phase == "preload":  # landing: from the planned foothold to the measured
+                target = command.toes[leg] + _smooth(command.phase_fraction) * (target - command.toes[leg])
+            toes[leg] = target
+        return toes
+
+    def targets_for(self, step: int, forces, toes: dict[int, np.ndarray] | None = None) -> np.ndarray:
+        """``q - k^-1 (J^T f + tau_g)`` at the planned pose of ``step`` for ``forces`` (6, 3) [N]
+        as given (no blend, no state), (6, 3) [rad]. ``toes`` ({leg: (3,) [m], world frame}) moves
+        those legs' toe targets (IK and Jacobian there); ``tau_g`` only with gravity compensation."""
+        command, q, jacobians = self._kinematics(step)
+        if toes:
+            q = q.copy()
+            for leg, toe in toes.items():
+                try:
+                    q[leg] = self.hexapod.inverse_kinematics(leg, toe - command.com,
+                                                             command.rotation_body_to_world)
+                except UnreachableError:  # a toe measured beyond reach: keep the plan's target
+                    continue
+            jacobians = self.hexapod.jacobians(q, command.rotation_body_to_world)
+        torques = joint_torques(jacobians, forces)
+        if self.gravity_compensation:
+            torques = torques + self._gravity_torques(step)
+        return joint_targets(q, torques, self.hexapod.params.joint_stiffness)
+
+    def _gravity_torques(self, step: int) -> np.ndarray:
+        """The legs' gravity torques at the planned pose of ``step`` (cached: they depend on it only)."""
+        torques = self._gravity.get(step)
+        if torques is None:
+            command, q, _ = self._kinematics(step)
+            torques = self._gravity[step] = self.hexapod.gravity_torques(q, command.rotation_body_to_world)
+        return torques
+
+    def planned_acceleration(self, step: int) -> np.ndarray:
+        """The planned body's acceleration at ``step``, (3,) [m/s^2]: the second difference of the
+        planned centre of mass over the steps around it (zero at the ends of the schedule)."""
+        if not 0 < step < self.n_steps - 1:
+            return np.zeros(3)
+        before, now, after = (self.command(k).com for k in (step - 1, step, step + 1))
+        return (after - 2.0 * now + before) / self.control_dt**2

@@ -1,5 +1,6 @@
-"""The footholds as the gait executes them: kept a margin inside their contact regions, and moved
-with the walls when the gap is randomised."""
+"""The footholds as the gait executes them: kept a margin inside their contact regions and moved
+with the walls when the gap is randomised (:func:`executed_plan`), and where each toe actually
+stands once it is on the wall (:class:`MeasuredFootholds`)."""
 
 from __future__ import annotations
 
@@ -28,6 +29,34 @@ def _inside(point: np.ndarray, a: np.ndarray, b: np.ndarray, margin: float) -> n
             if e > 0:
                 p -= e * row
     return p
+
+
+class MeasuredFootholds:
+    """Where each toe stands on its wall, as measured: the gait executor's targets for the toes on
+    the wall (:meth:`GaitController.joint_targets`). A toe's foothold is its measured position
+    while it presses with at least ``load`` [N]; it is kept while the toe is unloaded (so that
+    the leg still reaches for the wall), and unknown (NaN: the plan's) from lift-off until the
+    toe presses on its new foothold.
+    """
+
+    def __init__(self, load: float) -> None:
+        self.load = float(load)
+        self.positions = np.full((6, 3), np.nan)
+        """Each toe's foothold, world frame, (6, 3) [m]; NaN rows where not known."""
+
+    def reset(self, toes: np.ndarray) -> None:
+        """Start an episode with the toes (6, 3) [m] on their footholds."""
+        self.positions = np.array(toes, dtype=float)
+
+    def update(self, swing_leg: int, phase: str, in_stance: np.ndarray, toes: np.ndarray,
+               normal: list[float]) -> None:
+        """After a control step: ``swing_leg`` and ``phase`` of the step's command, its stance mask,
+        the measured toe positions (6, 3) [m] and normal force magnitudes (6) [N]."""
+        if swing_leg >= 0 and phase in ("retract", "move", "approach"):
+            self.positions[swing_leg] = np.nan
+        for leg, (used, force) in enumerate(zip(in_stance.tolist(), normal)):
+            if used and force >= self.load:
+                self.positions[leg] = toes[leg]
 
 
 def executed_plan(plan: ClimbPlan, widen: float = 0.0, margin: float = FOOTHOLD_MARGIN) -> ClimbPlan:

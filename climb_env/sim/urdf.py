@@ -15,7 +15,8 @@ hip mounting come from the dataclass, so they cannot drift apart. The kinematics
   ``L_toe_joint``   fixed, ``tibia_length`` along the tibia: the toe sphere's centre is the
   planner's toe point.
 
-Each leg's mass ``leg_mass`` is split into :data:`TOE_MASS_FRACTION` for the toe and the rest over
+Each leg's mass ``leg_mass`` is split as :meth:`planner.HexapodParams.link_masses` says: a share
+``toe_mass_fraction`` for the toe and the rest over
 the coxa, femur and tibia in proportion to their lengths; the body carries ``mass - 6 leg_mass``.
 Inertias are those of solid cylinders and spheres (each leg link also carries its servo's rotor,
 ``HexapodParams.rotor_inertia``) and are written in the file (load it with
@@ -31,8 +32,6 @@ import numpy as np
 from climb_env.errors import InvalidValueError
 from planner import LEG_NAMES, HexapodParams
 
-TOE_MASS_FRACTION = 0.05
-"""Share of each leg's mass carried by its toe sphere."""
 TIBIA_COLLISION_GAP = 0.06
 """The tibia's collision capsule ends this far before the toe centre [m], so that only the toe
 sphere touches a wall the tibia approaches at more than ~5 degrees."""
@@ -76,10 +75,7 @@ def link_masses(params: HexapodParams) -> LinkMasses:
         raise InvalidValueError("HexapodParams.leg_mass", params.leg_mass, "be positive [kg]", message=(
             "the simulator needs massive leg links: set HexapodParams.leg_mass > 0 "
             f"(got {params.leg_mass} kg)"))
-    toe = TOE_MASS_FRACTION * params.leg_mass
-    lengths = np.array([params.coxa_length, params.femur_length, params.tibia_length])
-    coxa, femur, tibia = (params.leg_mass - toe) * lengths / lengths.sum()
-    return LinkMasses(params.body_mass, float(coxa), float(femur), float(tibia), float(toe))
+    return LinkMasses(params.body_mass, *params.link_masses())
 
 
 def _f(x: float) -> str:

@@ -93,6 +93,9 @@ class HexapodParams:
     """Radius of the leg link capsules [m] (the simulator's shape; the posture planner's clearance)."""
     toe_radius: float = 0.015
     """Radius of the toe sphere [m] (the simulator's shape; the posture planner's clearance)."""
+    toe_mass_fraction: float = 0.05
+    """Share of each leg's mass in its toe; the rest is split over coxa, femur and tibia in
+    proportion to their lengths, each link's mass at its middle (:meth:`link_masses`)."""
 
     def __post_init__(self) -> None:
         positive = ("coxa_length", "femur_length", "tibia_length", "mass", "tau_max",
@@ -107,6 +110,9 @@ class HexapodParams:
         for name in ("mount_yaw", "workspace_yaw"):
             if np.shape(getattr(self, name)) != (N_LEGS,):
                 raise InvalidInputError(f"HexapodParams.{name} must have 6 entries, one per leg")
+        if not 0 <= self.toe_mass_fraction < 1:
+            raise InvalidInputError(f"HexapodParams.toe_mass_fraction must be in [0, 1), got "
+                                    f"{self.toe_mass_fraction}")
         if not np.isfinite(self.rotor_inertia) or self.rotor_inertia < 0:
             raise InvalidInputError(
                 f"HexapodParams.rotor_inertia must be >= 0 [kg m^2], got {self.rotor_inertia}")
@@ -119,6 +125,14 @@ class HexapodParams:
     def body_mass(self) -> float:
         """Mass of the body without legs [kg]."""
         return self.mass - 6 * self.leg_mass
+
+    def link_masses(self) -> tuple[float, float, float, float]:
+        """Masses of one leg's coxa, femur, tibia and toe [kg]: the toe carries
+        ``toe_mass_fraction`` of the leg, the links the rest in proportion to their lengths."""
+        toe = self.toe_mass_fraction * self.leg_mass
+        lengths = (self.coxa_length, self.femur_length, self.tibia_length)
+        coxa, femur, tibia = ((self.leg_mass - toe) * length / sum(lengths) for length in lengths)
+        return coxa, femur, tibia, toe
 
     @property
     def weight(self) -> float:
@@ -215,24 +229,30 @@ class Hexapod:
         """Body-frame Jacobians of the legs ``legs`` (n indices) at their joint angles (n, 3) [rad],
         (n, 3, 3) [m/rad], without checking the inputs: for validated data on hot paths (a
         :class:`~planner.model.stance.Stance`'s legs in every force-planner and filter call)."""
-        # Plain Python over at most six legs: numpy's per-call cost dominates at this size.
         p = self.params
-        mount_yaw = self._mount_yaw[np.asarray(legs, dtype=int)]
-        q = joint_angles
+        return _point_jacobians(self._mount_yaw[np.asarray(legs, dtype=int)], joint_angles,
+                                p.coxa_length, p.femur_length, p.tibia_length)
+
+    def gravity_torques(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
+        """The joint torques the weight of each leg's own links produces, (6, 3) [N m], at joint
+        angles (6, 3) [rad] and body orientation ``rotation_body_to_world`` (default level).
+
+        Each link's mass (:meth:`HexapodParams.link_masses`) sits at its middle, the toe's at the
+        toe. A servo holding a leg still against a toe force ``f`` must exert
+        ``-(J^T f + gravity_torques)``: the force planner's model treats the legs as massless
+        (their mass is in the robot's, at the centre of mass), so the set-points add this term.
+        """
+        q = checked_array(joint_angles, (N_LEGS, 3), "joint_angles")
+        p = self.params
+        rotation = np.eye(3) if rotation_body_to_world is None else np.asarray(rotation_body_to_world)
+        gravity = rotation.T @ np.array([0.0, 0.0, -p.gravity])  # in the body frame
         l_c, l_f, l_t = p.coxa_length, p.femur_length, p.tibia_length
-        rows = []
-        for yaw, (q1, q2, q3) in zip(mount_yaw.tolist(), q.tolist()):
-            c2, s2 = math.cos(q2), math.sin(q2)
-            c23, s23 = math.cos(q2 + q3), math.sin(q2 + q3)
-            cphi, sphi = math.cos(yaw + q1), math.sin(yaw + q1)
-            rho = l_c + l_f * c2 + l_t * c23
-            d_rho_d3 = -l_t * s23
-            d_rho_d2 = d_rho_d3 - l_f * s2
-            d_h_d3 = l_t * c23
-            rows.append([-rho * sphi, d_rho_d2 * cphi, d_rho_d3 * cphi,
-                         rho * cphi, d_rho_d2 * sphi, d_rho_d3 * sphi,
-                         0.0, d_h_d3 + l_f * c2, d_h_d3])
-        return np.array(rows).reshape(-1, 3, 3)
+        points = ((l_c / 2, 0.0, 0.0), (l_c, l_f / 2, 0.0), (l_c, l_f, l_t / 2), (l_c, l_f, l_t))
+        torques = np.zeros((N_LEGS, 3))
+        for (a, b, c), mass in zip(points, p.link_masses()):
+            jac = _point_jacobians(self._mount_yaw, q, a, b, c)
+            torques += mass * np.einsum("nji,j->ni", jac, gravity)
+        return torques
 
     def limb_stiffnesses(self, joint_angles, rotation_body_to_world=None) -> np.ndarray:
         """Limb stiffness of all six legs (eq. 1, :func:`~planner.model.stiffness.limb_stiffness`),
@@ -291,6 +311,27 @@ class Hexapod:
             return False
         return True
 
+
+
+def _point_jacobians(mount_yaw: np.ndarray, q: np.ndarray, a: float, b: float, c: float) -> np.ndarray:
+    """d(point)/dq, body frame, (n, 3, 3) [m/rad], of the point ``a`` along each leg's coxa, ``b``
+    along its femur and ``c`` along its tibia (the toe: the three link lengths), for legs mounted
+    at ``mount_yaw`` (n,) with joint angles ``q`` (n, 3) [rad]."""
+    # Plain Python over at most six legs: numpy's per-call cost dominates at this size, and this
+    # runs in every force-planner and safety-filter call.
+    rows = []
+    for yaw, (q1, q2, q3) in zip(mount_yaw.tolist(), q.tolist()):
+        c2, s2 = math.cos(q2), math.sin(q2)
+        c23, s23 = math.cos(q2 + q3), math.sin(q2 + q3)
+        cphi, sphi = math.cos(yaw + q1), math.sin(yaw + q1)
+        rho = a + b * c2 + c * c23
+        d_rho_d3 = -c * s23
+        d_rho_d2 = d_rho_d3 - b * s2
+        d_h_d3 = c * c23
+        rows.append([-rho * sphi, d_rho_d2 * cphi, d_rho_d3 * cphi,
+                     rho * cphi, d_rho_d2 * sphi, d_rho_d3 * sphi,
+                     0.0, d_h_d3 + b * c2, d_h_d3])
+    return np.array(rows).reshape(-1, 3, 3)
 
 
 def _wrap(angle: float) -> float:

@@ -53,6 +53,8 @@ class Stance:
         com: centre of mass, shape (3,) [m]; moments are taken about it.
         rotation_body_to_world: body orientation, shape (3, 3).
         payload: extra mass carried at the centre of mass [kg].
+        acceleration: acceleration of the centre of mass, world frame, (3,) [m/s^2]; the forces then
+            also provide ``m a`` (zero: the paper's quasi-static instant).
     """
 
     toes: np.ndarray
@@ -63,6 +65,7 @@ class Stance:
     com: np.ndarray = field(default_factory=lambda: np.zeros(3))
     rotation_body_to_world: np.ndarray = field(default_factory=lambda: np.eye(3))
     payload: float = 0.0
+    acceleration: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -98,6 +101,9 @@ class Stance:
         set_(self, "rotation_body_to_world", rotation)
         if not np.isfinite(self.payload) or self.payload < 0:
             raise InvalidInputError(f"Stance.payload must be a non-negative mass [kg], got {self.payload}")
+        if self.acceleration is not None:
+            set_(self, "acceleration",
+                 checked_array(self.acceleration, (3,), "Stance.acceleration", copy=True))
 
     @property
     def legs(self) -> np.ndarray:
@@ -115,9 +121,13 @@ class Stance:
 
     def external_wrench(self, hexapod: Hexapod) -> np.ndarray:
         """The external load on the body about the COM, [F_tot, M_tot] of eq. 3, shape (6,) [N, N m]:
-        the weight of the robot and its payload."""
+        the weight of the robot and its payload, and the inertial load ``-m a`` of its
+        acceleration."""
         weight = (hexapod.params.mass + self.payload) * hexapod.params.gravity
-        return np.array([0.0, 0.0, -weight, 0.0, 0.0, 0.0])
+        if self.acceleration is None:
+            return np.array([0.0, 0.0, -weight, 0.0, 0.0, 0.0])
+        mass, (ax, ay, az) = hexapod.params.mass + self.payload, self.acceleration.tolist()
+        return np.array([-mass * ax, -mass * ay, -weight - mass * az, 0.0, 0.0, 0.0])
 
     @classmethod
     def from_pose(cls, hexapod: Hexapod, toes, normals, com, rotation_body_to_world=None,

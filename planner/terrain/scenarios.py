@@ -37,6 +37,13 @@ STEP_HEIGHT = 0.2
 """Vertical size of the steps [m] (paper: 200 mm)."""
 STEP_BOTTOM = 0.75
 """Height of the steps' lower edge [m]."""
+TIBIA_SLOPE = 1.5
+"""How steeply the tibia of a toe on the wall rises from it, at most [-] (56 deg from the wall's
+horizontal; measured over the built-in climbs' stances). A toe below a step must stand far enough
+under it that its tibia passes the step's underside: :func:`steps`."""
+TIBIA_OVERHANG = 0.005
+"""How much farther from the wall a tibia's surface reaches than its toe's [m]: the link radius
+(20 mm) minus the toe radius (15 mm) of the default robot."""
 
 OBSTACLE_Y = (-WALL_WIDTH / 2, -0.05)
 """Extent of the obstacle along y [m]: it fills the back of the gap and leaves the front free."""
@@ -88,12 +95,17 @@ def steps(gap: float = WALL_GAP, mu: float = 1.0, climb: float = 0.6,
 
     Each wall has three regions: the wall below the step, the step's face (``thickness`` closer to
     the robot, from ``bottom`` to ``bottom + height``), and the wall above the step. The step's
-    top and bottom surfaces are horizontal and not contact regions.
+    top and bottom surfaces are horizontal and not contact regions. The region below the step ends
+    ``TIBIA_SLOPE * (thickness + TIBIA_OVERHANG)`` (plus ``EDGE_MARGIN``) below it, so that the
+    tibia of a toe standing there clears the step's underside (with only ``EDGE_MARGIN`` the
+    middle legs' tibias rested on it in the default climb and unloaded their toes).
     """
     _check(mu, climb)
-    if not 0 < thickness < gap / 2 or height <= 2 * EDGE_MARGIN or bottom <= EDGE_MARGIN:
-        raise InvalidInputError("steps: need 0 < thickness < gap / 2, height > 2 * EDGE_MARGIN, "
-                                f"bottom > EDGE_MARGIN (got {thickness}, {height}, {bottom})")
+    below = bottom - EDGE_MARGIN - TIBIA_SLOPE * (thickness + TIBIA_OVERHANG)
+    if not 0 < thickness < gap / 2 or height <= 2 * EDGE_MARGIN or below <= 0:
+        raise InvalidInputError(
+            "steps: need 0 < thickness < gap / 2, height > 2 * EDGE_MARGIN and the step high enough "
+            f"for a region below it (bottom > {bottom - below:.3f} m); got {thickness}, {height}, {bottom}")
     half = gap / 2
     y_range = (-WALL_WIDTH / 2, WALL_WIDTH / 2)
     top = bottom + height
@@ -101,7 +113,7 @@ def steps(gap: float = WALL_GAP, mu: float = 1.0, climb: float = 0.6,
     for wall, sign in (("left", -1.0), ("right", 1.0)):
         face, step_face = sign * half, sign * (half - thickness)
         regions += [
-            wall_face(wall, face, y_range, (0.0, bottom - EDGE_MARGIN), f"{wall} below step", mu),
+            wall_face(wall, face, y_range, (0.0, below), f"{wall} below step", mu),
             wall_face(wall, step_face, y_range, (bottom, top), f"{wall} step", mu),
             wall_face(wall, face, y_range, (top + EDGE_MARGIN, WALL_HEIGHT), f"{wall} above step", mu),
         ]

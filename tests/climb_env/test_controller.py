@@ -16,6 +16,13 @@ def controller():
     return GaitController(plan, Hexapod(plan.params), 1.0 / 30.0)
 
 
+@pytest.fixture(scope="module")
+def plain_controller(controller):
+    """The same schedule without gravity compensation: set-points are then pure kinematics."""
+    return GaitController(controller.plan, controller.hexapod, controller.control_dt,
+                          gravity_compensation=False)
+
+
 def test_schedule_visits_every_instant_in_order(controller):
     plan = controller.plan
     instants = [controller.command(s).instant for s in range(controller.n_steps)]
@@ -59,25 +66,61 @@ def test_swing_toe_stays_off_the_walls_and_lands_on_its_foothold(controller):
             np.testing.assert_allclose(toe, plan.instant_toes[k + 1, leg], atol=1e-12)
 
 
-def test_zero_forces_give_the_ik_of_the_planned_toes(controller):
+def test_the_joint_angles_are_the_ik_of_the_planned_toes(controller):
     hexapod = controller.hexapod
     for step in (0, 40, 400, controller.n_steps - 1):
         command = controller.command(step)
-        targets = controller.targets_for(step, np.zeros((6, 3)))
+        q = controller.joint_angles(step)
         for leg in range(6):
-            toe = hexapod.forward_kinematics(leg, targets[leg], command.rotation_body_to_world) + command.com
+            toe = hexapod.forward_kinematics(leg, q[leg], command.rotation_body_to_world) + command.com
             np.testing.assert_allclose(toe, command.toes[leg], atol=1e-9)
 
 
-def test_targets_are_the_stiffness_model(controller):
-    """q_des = q - k^-1 J^T f: the servo torque at the planned pose, kp (q_des - q), is -J^T f."""
+def test_targets_are_the_stiffness_model_holding_the_legs_weight(controller):
+    """q_des = q - k^-1 (J^T f + tau_g): the servo torque at the planned pose, kp (q_des - q),
+    balances the wall's force on the toe and the leg's own weight."""
     hexapod, step = controller.hexapod, 400
     command = controller.command(step)
     forces = np.random.default_rng(0).normal(size=(6, 3)) * 20
-    q = controller.targets_for(step, np.zeros((6, 3)))
+    q = controller.joint_angles(step)
     torque = np.asarray(hexapod.params.joint_stiffness) * (controller.targets_for(step, forces) - q)
-    expected = -np.einsum("lji,lj->li", hexapod.jacobians(q, command.rotation_body_to_world), forces)
-    np.testing.assert_allclose(torque, expected, atol=1e-9)
+    jacobians = hexapod.jacobians(q, command.rotation_body_to_world)
+    gravity = hexapod.gravity_torques(q, command.rotation_body_to_world)
+    np.testing.assert_allclose(torque, -np.einsum("lji,lj->li", jacobians, forces) - gravity, atol=1e-9)
+    plain = GaitController(controller.plan, hexapod, controller.control_dt, gravity_compensation=False)
+    torque = np.asarray(hexapod.params.joint_stiffness) * (plain.targets_for(step, forces) - q)
+    np.testing.assert_allclose(torque, -np.einsum("lji,lj->li", jacobians, forces), atol=1e-9)
+
+
+def test_measured_footholds_move_the_targets_to_where_the_toes_stand(plain_controller, rng):
+    """The targets of the legs on the wall reach for the measured footholds: the servos' set-points
+    without force and gravity are the IK of those toes at the planned body pose; a lifted toe and
+    an unknown (NaN) foothold keep the plan's target."""
+    hexapod, plain = plain_controller.hexapod, plain_controller
+    step = next(s for s in range(plain.n_steps) if plain.command(s).phase == "move")
+    command = plain.command(step)
+    footholds = command.toes + rng.uniform(-0.005, 0.005, (6, 3))
+    footholds[1] = np.nan
+    targets = plain.joint_targets(step, np.zeros((6, 3)), footholds=footholds)
+    planned = plain.joint_angles(step)
+    for leg in range(6):
+        toe = hexapod.forward_kinematics(leg, targets[leg], command.rotation_body_to_world) + command.com
+        if leg == command.swing_leg or leg == 1:
+            np.testing.assert_allclose(targets[leg], planned[leg], atol=1e-12)
+        else:
+            np.testing.assert_allclose(toe, footholds[leg], atol=1e-9)
+
+
+def test_the_planned_acceleration_is_the_second_difference_of_the_planned_path(controller):
+    step = next(s for s in range(controller.n_steps) if controller.command(s).phase == "push") + 3
+    dt = controller.control_dt
+    coms = [controller.command(k).com for k in (step - 1, step, step + 1)]
+    second_difference = (coms[2] - 2 * coms[1] + coms[0]) / dt**2
+    np.testing.assert_allclose(controller.planned_acceleration(step), second_difference)
+    assert np.linalg.norm(controller.planned_acceleration(step)) > 0.01   # a push accelerates
+    np.testing.assert_array_equal(controller.planned_acceleration(0), 0.0)
+    lift = next(s for s in range(5, controller.n_steps) if controller.command(s).phase == "move")
+    np.testing.assert_allclose(controller.planned_acceleration(lift), 0.0, atol=1e-12)   # body still
 
 
 def test_unload_blends_the_swing_leg_to_zero_and_keeps_the_sum(controller):
@@ -103,9 +146,10 @@ def test_bad_timing_is_refused():
         GaitTiming(unload=0.0)
 
 
-def test_swing_toe_follows_its_path_in_the_world_when_the_body_is_off(controller):
+def test_swing_toe_follows_its_path_in_the_world_when_the_body_is_off(plain_controller):
     """With the body 5 mm off its plan, the swing leg's targets put the toe on the planned path in
     the world (to first order); the stance legs keep the plan's body as their reference."""
+    controller = plain_controller
     hexapod, error = controller.hexapod, np.array([0.0, -0.005, -0.004])
     step = next(s for s in range(controller.n_steps) if controller.command(s).phase == "move")
     command = controller.command(step)

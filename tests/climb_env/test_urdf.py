@@ -129,3 +129,29 @@ def test_toe_is_the_only_part_of_the_leg_end_that_can_touch():
 def test_massless_legs_are_refused():
     with pytest.raises(ValueError, match="leg_mass"):
         hexapod_urdf(HexapodParams(leg_mass=0.0))
+
+
+def test_the_models_gravity_torques_are_the_simulated_legs(client, tmp_path, rng):
+    """Hexapod.gravity_torques, which the set-points add, is -dV/dq of the URDF's links (their
+    masses and centres of mass as PyBullet has them), for a tilted body."""
+    params = HexapodParams()
+    orientation = pb.getQuaternionFromEuler([0.15, -0.1, 0.4])
+    robot, joints, _, infos = _load(client, params, tmp_path, fixed_base=True, orientation=orientation)
+    masses = [pb.getDynamicsInfo(robot, info[0], physicsClientId=client)[0] for info in infos]
+    rotation = np.array(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+
+    def energy(q):
+        for joint, angle in zip(joints, q.ravel()):
+            pb.resetJointState(robot, joint, float(angle), physicsClientId=client)
+        heights = [pb.getLinkState(robot, info[0], computeForwardKinematics=1, physicsClientId=client)[0][2]
+                   for info in infos]
+        return params.gravity * float(np.dot(masses, heights))
+
+    q = _random_angles(params, rng, 1)[0]
+    eps = 1e-6
+    numeric = np.zeros(18)
+    for k in range(18):
+        step = np.zeros(18)
+        step[k] = eps
+        numeric[k] = -(energy(q.ravel() + step) - energy(q.ravel() - step)) / (2 * eps)
+    np.testing.assert_allclose(Hexapod(params).gravity_torques(q, rotation), numeric.reshape(6, 3), atol=1e-7)

@@ -86,6 +86,21 @@ def test_fast_path_agrees_with_cvxpy_reference(rng):
             np.testing.assert_allclose(fast.forces, reference.forces, atol=1e-4 * scale)
 
 
+def test_an_accelerating_stance_gets_forces_that_also_accelerate_the_body():
+    """With the centre of mass accelerating at a, the forces sum to m (g z + a), inside the cones."""
+    hexapod = Hexapod()
+    base = nominal_stance(hexapod)
+    acceleration = np.array([0.1, -0.2, 0.6])
+    stance = Stance(base.toes, base.normals, base.joint_angles, com=base.com, payload=1.0,
+                    acceleration=acceleration)
+    result = ForcePlanner(hexapod).solve(stance)
+    assert result.found, result.reason
+    mass = hexapod.params.mass + 1.0
+    np.testing.assert_allclose(result.forces.sum(axis=0), mass * (np.array([0, 0, 9.81]) + acceleration),
+                               atol=1e-6 * mass * 9.81)
+    assert result.s_mu >= S_MU * (1 - 1e-6)
+
+
 def test_normal_weight_trades_torque_for_friction_margin():
     hexapod = Hexapod()
     stance = nominal_stance(hexapod)

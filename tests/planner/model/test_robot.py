@@ -146,3 +146,38 @@ def test_the_micp_rows_of_a_rotated_body_point_are_eq_9(rng):
         v, angles = rng.normal(size=3), rng.normal(size=3) * 0.1
         np.testing.assert_allclose(v + linearized_rotation_rows(v) @ angles, linearized_rotation(angles) @ v,
                                    atol=1e-15)
+
+
+def test_gravity_torques_are_minus_the_gradient_of_the_legs_potential_energy(rng):
+    """tau_g = -dV/dq with V the links' potential energy, each link's mass at its middle and the
+    toe's at the toe, for a tilted body."""
+    hexapod = Hexapod()
+    p = hexapod.params
+    rotation = rotation_matrix([0.1, -0.2, 0.3])
+    masses = p.link_masses()
+
+    def energy(q):
+        total = 0.0
+        for leg in range(6):
+            q1, q2, q3 = q[leg]
+            phi = p.mount_yaw[leg] + q1
+            direction = np.array([np.cos(phi), np.sin(phi), 0.0])
+            for (a, b, c), m in zip(((p.coxa_length / 2, 0, 0), (p.coxa_length, p.femur_length / 2, 0),
+                                     (p.coxa_length, p.femur_length, p.tibia_length / 2),
+                                     (p.coxa_length, p.femur_length, p.tibia_length)), masses):
+                rho = a + b * np.cos(q2) + c * np.cos(q2 + q3)
+                h = b * np.sin(q2) + c * np.sin(q2 + q3)
+                point = rotation @ (p.hip_positions()[leg] + rho * direction + [0.0, 0.0, h])
+                total += m * p.gravity * point[2]
+        return total
+
+    q = random_joint_angles(rng, 6)
+    eps = 1e-6
+    numeric = np.zeros((6, 3))
+    for leg in range(6):
+        for joint in range(3):
+            step = np.zeros((6, 3))
+            step[leg, joint] = eps
+            numeric[leg, joint] = -(energy(q + step) - energy(q - step)) / (2 * eps)
+    np.testing.assert_allclose(hexapod.gravity_torques(q, rotation), numeric, atol=1e-8)
+    assert sum(masses) == pytest.approx(p.leg_mass)
