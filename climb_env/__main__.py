@@ -3,10 +3,13 @@
     python -m climb_env make-plans                 # re-plan the built-in scenarios' shipped plans
     python -m climb_env demo --scenario steps --video out.gif
     python -m climb_env compare-plan --scenario steps --plot compare.png
+    python -m climb_env margin --out runs/margin        # the margin study on the terrain suite
 
 ``demo`` plays the expert (the force planner at the measured stance) and writes a GIF;
 ``compare-plan`` plays it and compares the simulated torques, friction use and normal forces
-with the plan's (the paper's Fig. 5). The work is done in :mod:`climb_env.studies`.
+with the plan's (the paper's Fig. 5); ``margin`` runs the expert over the terrain suite and a
+friction grid and reports how much of the planned safety factor survives execution. The work is
+done in :mod:`climb_env.studies`.
 """
 
 from __future__ import annotations
@@ -68,6 +71,48 @@ def validate_feasibility(args: argparse.Namespace) -> int:
     return 0
 
 
+def _setting(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of an EnvSettings field; the value read as YAML (numbers, true/false, lists)."""
+    import yaml
+
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (an EnvSettings field), got {text!r}")
+    return key.strip(), yaml.safe_load(value)
+
+
+def margin(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from climb_env import EnvSettings
+    from climb_env.studies.margin import margin_study
+    from planner import ForceSettings, terrain_suite
+    from planner.feasibility import parse_range
+
+    settings = dict(args.set or [])
+    EnvSettings().replace(**settings)  # a misspelt field fails here, before any planning
+    suite = terrain_suite(args.seed, args.per_family)
+    if args.families:
+        wanted = set(args.families.split(","))
+        suite = tuple(e for e in suite if e.family in wanted)
+    if args.terrains:
+        wanted = set(args.terrains.split(","))
+        suite = tuple(e for e in suite if e.name in wanted)
+    if not suite:
+        raise SystemExit("no terrain of the suite matches --families / --terrains")
+    out = Path(args.out)
+    study = margin_study(suite, parse_range(args.mus), ForceSettings(s_mu=args.s_mu), settings=settings,
+                         processes=args.processes, plan_dir=out / "plans")
+    out.mkdir(parents=True, exist_ok=True)
+    study.save(out / "margin.json")
+    table = study.table()
+    (out / "margin.md").write_text(f"# Margin study\n\nsettings: {settings or 'defaults'}\n\n{table}\n")
+    study.plot(out / "margin.png")
+    print(table)
+    print(f"written: {out / 'margin.md'}, {out / 'margin.png'}, {out / 'margin.json'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m climb_env", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -98,6 +143,23 @@ def main(argv: list[str] | None = None) -> int:
     p_check.add_argument("--samples", type=int, default=12, help="grid points to simulate")
     p_check.add_argument("--seed", type=int, default=0, help="sampling and reset seed")
     p_check.set_defaults(run=validate_feasibility)
+    text = ("plan every terrain of the suite at every mu of a grid and climb it with the expert: does "
+            "the planned S_mu survive execution")
+    p_margin = sub.add_parser("margin", help=text, description=text)
+    p_margin.add_argument("--seed", type=int, default=20261215, help="the terrain suite's seed")
+    p_margin.add_argument("--per-family", type=int, default=5, help="terrains per family (the last held out)")
+    p_margin.add_argument("--families", help="only these families, comma-separated (steps,gap,angled,...)")
+    p_margin.add_argument("--terrains", help="only these terrains, comma-separated (steps-1,gap-3,...)")
+    p_margin.add_argument("--mus", default="0.3,0.4,0.5,0.6,0.7,0.8,1.0,1.2",
+                          help="friction grid, a,b,c or start:stop:step")
+    p_margin.add_argument("--s-mu", type=float, default=1.8, help="S_mu the plans are made with")
+    p_margin.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
+                          help="an EnvSettings field for every episode (repeatable), e.g. "
+                               "measured_footholds=false")
+    p_margin.add_argument("--processes", type=int, default=None, help="worker processes (default: all cores)")
+    p_margin.add_argument("--out", default="runs/margin",
+                          help="output folder (plans are cached in OUT/plans)")
+    p_margin.set_defaults(run=margin)
     args = parser.parse_args(argv)
     return args.run(args)
 

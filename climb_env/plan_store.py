@@ -9,26 +9,16 @@ checks that they still match the planner.
 
 from __future__ import annotations
 
-import math
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from climb_env.errors import InvalidValueError
-from planner import ClimbPlan, Hexapod, PostureSettings, StepBounds, Terrain, plan_climb, scenarios
+from planner import ClimbPlan, Hexapod, PostureSettings, Terrain, plan_climb, rounds_to_goal, scenarios
 
 PLAN_DIR = Path(__file__).parent / "plans"
 """Folder of the shipped plans."""
 POSTURE_TIME_LIMIT = 120.0
 """Time limit of the posture MICP when planning [s]."""
-
-
-def default_rounds(terrain: Terrain, steps: StepBounds | None = None) -> int:
-    """The fewest rounds M whose COM step bounds cover the distance from start to goal."""
-    steps = steps if steps is not None else StepBounds()
-    ratio = np.abs(terrain.goal_com - terrain.start_com) / steps.com
-    return max(1, math.ceil(float(ratio.max()) - 1e-9))
 
 
 def plan_path(name: str) -> Path:
@@ -40,7 +30,7 @@ def make_plan(terrain: Terrain, rounds: int | None = None, hexapod: Hexapod | No
               time_limit: float = POSTURE_TIME_LIMIT) -> ClimbPlan:
     """Plan a climb on ``terrain`` with the planner's defaults (posture MICP by SCIP, then forces)."""
     hexapod = hexapod if hexapod is not None else Hexapod()
-    rounds = rounds if rounds is not None else default_rounds(terrain)
+    rounds = rounds if rounds is not None else rounds_to_goal(terrain)
     return plan_climb(terrain, rounds, hexapod=hexapod, posture=PostureSettings(time_limit=time_limit))
 
 

@@ -7,7 +7,14 @@ by the nearest forces (least squares, :class:`planner.ForceProjector`) that
 * balance the robot's weight (equilibrium, eq. 3-6 of the paper),
 * lie in the friction cone shrunk by ``s_mu``: ``||f_t|| <= (mu / s_mu) f_n``,
 * keep every joint torque within ``tau_max / s_tau``,
-* push each stance toe with at least ``min_normal_force``.
+* push each stance toe with at least ``min_normal_force``,
+* and, with ``max_force_change``, stay within it of the forces the toes exert now (measured),
+  componentwise in each contact frame: a rate bound on what one control step asks for (dropped,
+  and reported, where it and the safe set do not meet).
+
+What the filter guarantees is the commanded forces; the environment realises them (measured
+footholds, the legs' weight held, the body's acceleration in the load: docs/ARCHITECTURE.md,
+Executed safety), which is what makes the measured margin follow the commanded one.
 
 When that set is empty it applies the forces with the most margin (the least common violation of
 the bounds) and reports ``info["filter_feasible"] = False``. It never raises during an episode: if
@@ -23,6 +30,9 @@ Keys added to ``info`` at every step:
 ``filter_s_mu``        friction safety factor of the applied forces, as planned (not measured)
 ``filter_s_tau``       torque safety factor of the applied forces, as planned
 ``filter_time``        wall time of the filter on this step [s]
+``filter_intervened``  whether the filter changed the proposal (by more than ``INTERVENTION`` N)
+``filter_interventions`` how many steps of this episode it changed
+``filter_rate_bound_met`` whether the applied forces are within the rate bound (True without one)
 ====================== =====================================================================
 
 The safe forces must also fit the action's force range, so the projection includes it as a box
@@ -36,6 +46,7 @@ entries are ignored by the environment; the filter leaves them as proposed. The 
 from __future__ import annotations
 
 import logging
+import math
 import time
 from typing import Any, SupportsFloat
 
@@ -47,6 +58,11 @@ from planner import DEFAULT_MIN_NORMAL_FORCE, DEFAULT_S_MU, ForceProjector, Proj
 
 logger = logging.getLogger(__name__)
 
+INTERVENTION = 0.5
+"""A correction above this counts as an intervention [N] (below it: the float32 round trip of an
+action that was safe already)."""
+
+
 class SafetyFilter(gym.ActionWrapper):
     """Projects each proposed action of a ``TwoWallClimb-v0`` environment onto the safe force set.
 
@@ -57,10 +73,12 @@ class SafetyFilter(gym.ActionWrapper):
         s_mu: friction safety factor the cone is shrunk by (>= 1; the paper uses 1.8).
         s_tau: torque safety factor, joint torques within ``tau_max / s_tau`` (>= 1).
         min_normal_force: least normal force at each stance toe [N] (>= 0).
+        max_force_change: the rate bound [N per force component per control step] (None: none).
     """
 
     def __init__(self, env: gym.Env, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
-                 min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE) -> None:
+                 min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE,
+                 max_force_change: float | None = None) -> None:
         super().__init__(env)
         for name, value, low in (("s_mu", s_mu, 1.0), ("s_tau", s_tau, 1.0),
                                  ("min_normal_force", min_normal_force, 0.0)):
@@ -78,8 +96,14 @@ class SafetyFilter(gym.ActionWrapper):
         mapping = base.action_mapping
         self._min_normal = max(self.min_normal_force, mapping.normal_force_range[0])
         self._max_normal, self._max_tangent = mapping.normal_force_range[1], mapping.tangent_force_max
+        self.max_force_change = (float(max_force_change) if max_force_change is not None
+                                 else math.inf)
+        if not self.max_force_change > 0:
+            raise InvalidValueError("SafetyFilter max_force_change", max_force_change,
+                                    "be a positive force [N] per control step (None: no rate bound)")
         self.projector = ForceProjector(base.hexapod)
         self._report: dict[str, Any] = {}
+        self._interventions = 0
         self._low = self.action_space.low
         self._high = self.action_space.high
 
@@ -105,15 +129,18 @@ class SafetyFilter(gym.ActionWrapper):
         try:
             stance = base.measured_stance()
             forces = np.asarray(base.action_to_forces(proposed), dtype=float)
+            reference = base.measured_contact_forces() if math.isfinite(self.max_force_change) else None
             result = self.projector.project(stance, forces, self.s_mu, self.s_tau, self._min_normal,
-                                            self._max_normal, self._max_tangent)
+                                            self._max_normal, self._max_tangent, reference,
+                                            self.max_force_change)
             safe, applied, clipped = self._to_action(result, proposed, stance.in_stance)
         except Exception as error:  # noqa: BLE001 -- the filter must not end an episode
             reason = f"the filter passed the action through: {type(error).__name__}: {error}"
             logger.warning(reason)
             self._report = {"filter_correction": 0.0, "filter_feasible": False, "filter_reason": reason,
                             "filter_s_mu": float("nan"), "filter_s_tau": float("nan"),
-                            "filter_time": time.perf_counter() - start}
+                            "filter_time": time.perf_counter() - start, "filter_intervened": False,
+                            "filter_interventions": self._interventions, "filter_rate_bound_met": False}
             return proposed
         reason = result.reason
         if clipped:  # only the least-violating forces of an infeasible stance can leave the box
@@ -121,9 +148,13 @@ class SafetyFilter(gym.ActionWrapper):
                       + (f"; {reason}" if reason else ""))
         correction = float(np.linalg.norm((applied - forces)[stance.in_stance]))
         feasible = bool(result.feasible and not clipped)
+        intervened = correction > INTERVENTION
+        self._interventions += intervened
         self._report = {"filter_correction": correction, "filter_feasible": feasible,
                         "filter_reason": reason, "filter_s_mu": result.s_mu, "filter_s_tau": result.s_tau,
-                        "filter_time": time.perf_counter() - start}
+                        "filter_time": time.perf_counter() - start, "filter_intervened": intervened,
+                        "filter_interventions": self._interventions,
+                        "filter_rate_bound_met": result.rate_bound_met}
         return safe
 
     def _to_action(self, result: ProjectionResult, proposed: np.ndarray,
@@ -138,6 +169,10 @@ class SafetyFilter(gym.ActionWrapper):
         applied = base.action_to_forces(safe)
         clipped = float(np.abs(applied - result.forces)[in_stance].max()) > 1e-3
         return safe, applied, clipped
+
+    def reset(self, **kwargs):
+        self._interventions = 0
+        return self.env.reset(**kwargs)
 
     def step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(self.action(action))

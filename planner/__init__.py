@@ -53,18 +53,22 @@ from planner.posture import (
     StepBounds,
     nearest_footholds,
     nominal_stance,
+    rounds_to_goal,
 )
 from planner.status import Status
+from planner.suite import FAMILIES, Family, SuiteTerrain, terrain_suite
 from planner.terrain import Box, ContactRegion, Terrain, scenarios
 
 __all__ = [
-    "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "LEFT_LEGS", "LEG_NAMES", "N_LEGS", "RIGHT_LEGS", "Box",
-    "ClimbPlan", "ContactRegion", "FeasibilityGrid", "ForcePlanner", "ForceProjector", "ForceResult",
-    "ForceSettings", "Hexapod", "HexapodParams", "Instant", "InvalidInputError", "PlanStatistics",
-    "PlannerError", "PosturePlan", "PosturePlanner", "PostureSettings", "PostureWeights",
-    "ProjectionResult", "SafetyFactors", "SolverUnavailableError", "Stance", "StanceMatrices", "Status",
-    "StepBounds", "Terrain", "UnreachableError", "checked_array", "contact_frames", "critical_friction",
-    "feasibility_grid", "friction_margin", "gait_instants", "joint_targets", "joint_torques",
-    "linearized_rotation", "nearest_footholds", "nominal_stance", "plan_climb", "project_forces",
-    "replan_forces", "rotation_matrix", "safety_factors", "scenarios", "skew", "wall_of",
+    "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "FAMILIES", "LEFT_LEGS", "LEG_NAMES", "N_LEGS",
+    "RIGHT_LEGS", "Box", "checked_array", "ClimbPlan", "contact_frames", "ContactRegion",
+    "critical_friction", "Family", "feasibility_grid", "FeasibilityGrid", "ForcePlanner",
+    "ForceProjector", "ForceResult", "ForceSettings", "friction_margin", "gait_instants", "Hexapod",
+    "HexapodParams", "Instant", "InvalidInputError", "joint_targets", "joint_torques",
+    "linearized_rotation", "nearest_footholds", "nominal_stance", "plan_climb", "PlannerError",
+    "PlanStatistics", "PosturePlan", "PosturePlanner", "PostureSettings", "PostureWeights",
+    "project_forces", "ProjectionResult", "replan_forces", "rotation_matrix", "rounds_to_goal",
+    "safety_factors", "SafetyFactors", "scenarios", "skew", "SolverUnavailableError", "Stance",
+    "StanceMatrices", "Status", "StepBounds", "SuiteTerrain", "Terrain", "terrain_suite",
+    "UnreachableError", "wall_of",
 ]

@@ -99,7 +99,8 @@ class EnvSettings:
     """Physics substeps per control step; the physics step is ``1 / (control_hz * substeps)`` [s]
     (1/240 s works, 1/120 s falls: see docs/ARCHITECTURE.md, Simulation)."""
     timing: GaitTiming = GaitTiming()
-    """The gait's phase durations and swing clearance (None: the defaults)."""
+    """The gait's phase durations and swing clearance: a :class:`GaitTiming`, or a dict of some of its
+    fields (the others default); None: the defaults."""
     foothold_margin: float = FOOTHOLD_MARGIN
     """How far the executed footholds are kept inside their contact regions' edges [m]; why 2 cm:
     :data:`climb_env.gait.FOOTHOLD_MARGIN`."""
@@ -128,10 +129,11 @@ class EnvSettings:
     (see :meth:`TwoWallClimbEnv.expert_action`)."""
     tangent_force_max: float = 80.0
     """Tangential force an action entry of ±1 asks for, per tangent [N]."""
-    expert_min_normal_force: float = 0.0
-    """Least normal force the expert asks of a stance toe [N] (the planner's f_min). The optimum
-    often leaves a stance toe unloaded; raising this to 5-10 N made the steps climb fail (more
-    torque, more slip elsewhere), so the expert keeps the paper's f_min = 0."""
+    expert_min_normal_force: float = 20.0
+    """Least normal force the expert asks of a stance toe [N] where the force planner finds such
+    forces (else it solves with the plan's own f_min). The paper's optimum often leaves a stance
+    toe at 0-5 N; realised, such a toe carries a few newtons with a tangential force of the same
+    size, and its measured S_mu drops to 1.1 on plans made at 1.8."""
 
     # --- the reward ----------------------------------------------------------------------------
     progress_reward: float = 10.0
@@ -161,8 +163,11 @@ class EnvSettings:
 
     def __post_init__(self) -> None:
         timing = GaitTiming() if self.timing is None else self.timing
+        if isinstance(timing, dict):
+            timing = dataclasses.replace(GaitTiming(), **timing)
         if not isinstance(timing, GaitTiming):
-            raise TypeError(f"EnvSettings.timing must be a GaitTiming, got {type(timing).__name__}")
+            raise TypeError(f"EnvSettings.timing must be a GaitTiming or a dict of its fields, got "
+                            f"{type(timing).__name__}")
         object.__setattr__(self, "timing", timing)
         object.__setattr__(self, "randomize", Randomization.of(self.randomize))
         if self.mu is not None:

@@ -111,10 +111,14 @@ class TwoWallClimbEnv(gym.Env):
         self.hexapod = Hexapod(plan.params)
         self.terrain = plan.terrain if settings.mu is None else plan.terrain.with_mu(settings.mu)
         """The walls simulated when nothing is randomised."""
-        self.force_planner = ForcePlanner(self.hexapod, dataclasses.replace(
-            plan.force_settings, min_normal_force=settings.expert_min_normal_force,
-            max_normal_force=settings.normal_force_range[1], max_tangent_force=settings.tangent_force_max))
-        """The expert: the plan's force planner, within the action's box."""
+        within_box = dataclasses.replace(plan.force_settings, max_normal_force=settings.normal_force_range[1],
+                                         max_tangent_force=settings.tangent_force_max)
+        loaded = dataclasses.replace(within_box, min_normal_force=max(settings.expert_min_normal_force,
+                                                                      within_box.min_normal_force))
+        self.expert_planners = tuple(ForcePlanner(self.hexapod, force)
+                                     for force in dict.fromkeys((loaded, within_box)))
+        """The expert: the plan's force planner within the action's box, first with every stance toe
+        loaded with ``expert_min_normal_force``, then (where that is infeasible) as the plan."""
         self.sim = ClimbSim(self.terrain, plan.params,
                             time_step=1.0 / (settings.control_hz * settings.substeps),
                             substeps=settings.substeps, gui=render_mode == "human")
@@ -202,8 +206,9 @@ class TwoWallClimbEnv(gym.Env):
         stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool),
                         self._mu, plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
                         self._payload)
-        result = self.force_planner.solve(stance)
-        forces = result.forces if result.found else self._fallback_forces(stance)
+        forces = self._expert_forces(stance)
+        if forces is None:
+            forces = self._fallback_forces(stance)
         self.controller.reset(forces)
         first = self.controller.command(0)
         targets = self.controller.targets_for(0, forces)
@@ -265,6 +270,12 @@ class TwoWallClimbEnv(gym.Env):
         return Stance(reading.toe_positions, upcoming.normals, reading.joint_angles, upcoming.in_stance,
                       self._mu, body.position, body.rotation_body_to_world, self._payload, acceleration)
 
+    def measured_contact_forces(self) -> np.ndarray:
+        """The forces the walls exert on the toes now, world frame, (6, 3) [N] (the simulator's
+        contact forces; a robot would estimate them from its joint torques through J^-T)."""
+        self._require_reset()
+        return self._readout.contacts.forces.copy()
+
     def expert_action(self) -> np.ndarray:
         """The force planner's forces at the measured stance, in action units, (18,) float32.
 
@@ -280,13 +291,20 @@ class TwoWallClimbEnv(gym.Env):
         """
         self._require_reset()
         try:
-            result = self.force_planner.solve(self.measured_stance())
-            forces = result.forces if result.found else None
+            forces = self._expert_forces(self.measured_stance())
         except ValueError:  # a non-finite measurement: the episode is ending anyway
             forces = None
         if forces is None:
             forces = self.controller.plan.forces[self._upcoming().instant]
         return self.forces_to_action(forces)
+
+    def _expert_forces(self, stance: Stance) -> np.ndarray | None:
+        """The first of :attr:`expert_planners` to find forces at ``stance``: its forces, or None."""
+        for planner in self.expert_planners:
+            result = planner.solve(stance)
+            if result.found:
+                return result.forces
+        return None
 
     # --- stepping -------------------------------------------------------------------------
 

@@ -71,8 +71,9 @@ class GaitTiming:
     """Toe off the wall [s]."""
     move: float = 0.4
     """Toe from above the old foothold to above the new one [s]."""
-    approach: float = 0.15
-    """Toe onto the new foothold [s]."""
+    approach: float = 0.3
+    """Toe onto the new foothold [s]: slow enough that it lands without sliding (at 0.15 s a landing
+    toe met the wall with a tangential force 0.55 of its normal one)."""
     preload: float = 0.3
     """Swing leg's force ramp up to the planned force [s]."""
     push: float = 0.4
@@ -299,8 +300,8 @@ class GaitController:
 
         ``footholds`` (6, 3) [m, world frame], where each toe on the wall stands as measured (NaN
         rows: not known, the plan's), replaces the planned toes of the legs on the wall: the
-        stance legs, the swing leg while it unloads, and while it preloads blending from its
-        planned foothold to the measured one. Returns (6, 3) [rad]."""
+        stance legs, and the swing leg while it unloads and once it has touched down in its
+        preload. Returns (6, 3) [rad]."""
         command = self.command(step)
         forces = np.where(command.in_stance[:, None], np.asarray(forces, dtype=float), 0.0)  # a new array
         if command.phase in ("unload", "preload"):
@@ -330,15 +331,8 @@ class GaitController:
         swing, phase = command.swing_leg, command.phase
         if swing >= 0:
             on_wall[swing] = phase in ("unload", "preload")
-        toes = {}
-        for leg in np.flatnonzero(on_wall).tolist():
-            if not np.all(np.isfinite(footholds[leg])):
-                continue
-            target = footholds[leg]
-            if leg == swing and phase == "preload":  # landing: from the planned foothold to the measured
-                target = command.toes[leg] + _smooth(command.phase_fraction) * (target - command.toes[leg])
-            toes[leg] = target
-        return toes
+        return {leg: footholds[leg] for leg in np.flatnonzero(on_wall).tolist()
+                if np.all(np.isfinite(footholds[leg]))}
 
     def targets_for(self, step: int, forces, toes: dict[int, np.ndarray] | None = None) -> np.ndarray:
         """``q - k^-1 (J^T f + tau_g)`` at the planned pose of ``step`` for ``forces`` (6, 3) [N]

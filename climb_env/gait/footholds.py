@@ -36,7 +36,8 @@ class MeasuredFootholds:
     the wall (:meth:`GaitController.joint_targets`). A toe's foothold is its measured position
     while it presses with at least ``load`` [N]; it is kept while the toe is unloaded (so that
     the leg still reaches for the wall), and unknown (NaN: the plan's) from lift-off until the
-    toe presses on its new foothold.
+    toe touches its new foothold: from the first contact of its landing on, the touchdown point
+    (so that the landing leg does not pull its toe along the wall toward the planned point).
     """
 
     def __init__(self, load: float) -> None:
@@ -55,7 +56,8 @@ class MeasuredFootholds:
         if swing_leg >= 0 and phase in ("retract", "move", "approach"):
             self.positions[swing_leg] = np.nan
         for leg, (used, force) in enumerate(zip(in_stance.tolist(), normal)):
-            if used and force >= self.load:
+            landing = leg == swing_leg and phase == "preload" and force > 0.0
+            if used and (force >= self.load or landing):
                 self.positions[leg] = toes[leg]
 
 

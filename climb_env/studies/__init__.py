@@ -9,16 +9,16 @@ from climb_env.studies.compare_plan import (
     simulate_against_plan,
 )
 from climb_env.studies.demo import play_expert, save_gif
+from climb_env.studies.episode import ExpertClimb, expert_climb
 from climb_env.studies.feasibility_check import (
     SimulatedPoint,
     feasibility_summary,
-    run_expert,
     sample_points,
     validate_feasibility,
 )
 
 __all__ = [
-    "SimulatedPoint", "agreement", "agreement_report", "feasibility_summary", "play_expert",
-    "plot_against_plan", "run_expert", "sample_points", "save_gif", "simulate_against_plan",
+    "ExpertClimb", "SimulatedPoint", "agreement", "agreement_report", "expert_climb", "feasibility_summary",
+    "play_expert", "plot_against_plan", "sample_points", "save_gif", "simulate_against_plan",
     "validate_feasibility",
 ]

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from climb_env.env import TwoWallClimbEnv
+from climb_env.studies.episode import expert_climb
 from planner import ClimbPlan, FeasibilityGrid, plan_climb, replan_forces, scenarios
 from planner.feasibility import FORCE_FAILURE, KINEMATIC_FAILURE, LABELS, SUCCESS
 
@@ -33,23 +33,6 @@ class SimulatedPoint:
     outcome: str
     matches: bool
     reason: str
-
-
-def run_expert(plan: ClimbPlan, mu: float, seed: int = 0, max_steps: int = 20_000) -> tuple[str, str]:
-    """Run the expert on ``plan`` with walls of friction ``mu``: ("climbs" | "slips" | "falls", reason)."""
-    env = TwoWallClimbEnv(plan=plan, mu=mu)
-    try:
-        env.reset(seed=seed)
-        for _ in range(max_steps):
-            _, _, terminated, truncated, info = env.step(env.expert_action())
-            if terminated or truncated:
-                break
-        reason = info.get("termination_reason", "")
-        if info.get("is_success"):
-            return "climbs", reason
-        return ("slips" if reason.startswith("slip") else "falls"), reason or "did not finish"
-    finally:
-        env.close()
 
 
 def sample_points(grid: FeasibilityGrid, count: int, rng: np.random.Generator) -> list[tuple[int, int]]:
@@ -96,7 +79,8 @@ def validate_feasibility(grid: FeasibilityGrid | str | Path, count: int = 10, se
         if not plan.found:
             results.append(SimulatedPoint(alpha, mu, label, "not simulated", False, plan.reason))
             continue
-        outcome, why = run_expert(plan, mu, seed)
+        climb = expert_climb(plan, mu, seed)
+        outcome, why = climb.outcome, climb.reason
         matches = (outcome == "climbs") == (grid.labels[i, j] == SUCCESS)
         results.append(SimulatedPoint(alpha, mu, label, outcome, matches, why))
     return results

@@ -9,6 +9,11 @@ stance toe with at least ``min_normal_force``::
                 |J_i^T f_i| <= tau_max / s_tau,   n_i^T f_i >= f_min
                 ||f_i - (n_i^T f_i) n_i|| <= (mu / s_mu) n_i^T f_i
 
+Optionally the forces also stay within ``max_change`` [N] of a ``reference`` (the forces the toes
+exert now), componentwise in each contact frame: a rate bound, so that the forces asked for can
+be realised within one control step. When the bound and the safe set do not meet, the bound is
+dropped (``rate_bound_met=False``): safety comes first.
+
 When that set is empty, the forces with the most margin are returned instead: the ones that
 violate the cone, torque and normal-force bounds by the least common amount ``sigma`` (with a
 small pull toward the proposal), marked ``feasible=False`` with the violation and the reason.
@@ -18,6 +23,7 @@ any robot.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -57,6 +63,8 @@ class ProjectionResult:
         s_tau: torque safety factor of ``forces``.
         solve_time: wall time including data set-up [s].
         iterations: interior-point iterations (0 when the equilibrium projection was already safe).
+        rate_bound_met: whether ``forces`` are within the rate bound of the reference (True when
+            none was asked for).
     """
 
     feasible: bool
@@ -70,6 +78,7 @@ class ProjectionResult:
     s_tau: float
     solve_time: float
     iterations: int
+    rate_bound_met: bool = True
 
 
 class ForceProjector:
@@ -80,11 +89,15 @@ class ForceProjector:
         self._projections: dict[tuple, tuple[ContactRows, ClarabelProblem]] = {}  # by (mask, box)
         self._fallbacks: dict[tuple, tuple[ContactRows, ClarabelProblem]] = {}
 
-    def _projection(self, stance: Stance, box: ForceBox) -> tuple[ContactRows, ClarabelProblem]:
-        key = (tuple(stance.in_stance), box)
+    def _projection(self, stance: Stance, box: ForceBox, rate_bound: bool
+                    ) -> tuple[ContactRows, ClarabelProblem]:
+        key = (tuple(stance.in_stance), box, rate_bound)
         if key not in self._projections:
-            columns, _, _ = box.rows(len(stance.legs))
-            rows = ContactRows(len(stance.legs), extra_rows=len(columns))  # the force box
+            n = len(stance.legs)
+            columns, _, _ = box.rows(n)
+            if rate_bound:
+                columns = np.concatenate([columns, _rate_rows(np.zeros((n, 3)), 0.0)[0]])
+            rows = ContactRows(n, extra_rows=len(columns))  # the force box, then the rate bound
             pattern = rows.pattern()
             pattern[rows.extra, columns] = True
             self._projections[key] = rows, ClarabelProblem(pattern, rows.cones(), np.full(rows.nx, 2.0))
@@ -108,7 +121,8 @@ class ForceProjector:
 
     def project(self, stance: Stance, proposed, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
                 min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE, max_normal_force: float = math.inf,
-                max_tangent_force: float = math.inf) -> ProjectionResult:
+                max_tangent_force: float = math.inf, reference=None,
+                max_change: float = math.inf) -> ProjectionResult:
         """Nearest safe forces to ``proposed`` (6, 3) [N, world, wall on toe] at ``stance``.
 
         Args:
@@ -119,6 +133,9 @@ class ForceProjector:
                 contact frame, ``f_n <= max_normal_force`` and ``|f_t1|, |f_t2| <= max_tangent_force``
                 [N] (``inf``: none): what an action space can express, so that the projection
                 lands inside it instead of being clipped afterwards.
+            reference: the forces the toes exert now, (6, 3) [N, world, wall on toe], or None.
+            max_change: the rate bound, how far each component of a stance toe's force (in its
+                contact frame) may be from the reference's [N] (``inf``: none).
         """
         if not isinstance(stance, Stance):
             raise InvalidInputError(f"project() takes a planner.Stance, got {type(stance).__name__}")
@@ -133,6 +150,11 @@ class ForceProjector:
         if max_normal_force < min_normal_force:
             raise InvalidInputError(f"max_normal_force ({max_normal_force} N) is below min_normal_force "
                                     f"({min_normal_force} N): no force meets both")
+        if math.isnan(max_change) or max_change <= 0:
+            raise InvalidInputError(f"max_change must be a positive force [N] or inf, got {max_change}")
+        rate_bound = reference is not None and math.isfinite(max_change)
+        if rate_bound:
+            reference = check_forces(reference)
         box = ForceBox(float(max_normal_force), float(max_tangent_force))
         params = self.hexapod.params
         scale = params.weight
@@ -141,7 +163,10 @@ class ForceProjector:
         slope = mats.friction / s_mu
         torque_limit = params.tau_max / s_tau
         columns, signs, bounds = box.rows(len(mats.legs))
-        rows, problem = self._projection(stance, box)
+        if rate_bound:
+            rate = _rate_rows(mats.to_local(reference), float(max_change))
+            columns, signs, bounds = (np.concatenate(pair) for pair in zip((columns, signs, bounds), rate))
+        rows, problem = self._projection(stance, box, rate_bound)
         a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
         a[rows.extra, columns] = signs
         b[rows.extra] = bounds / scale
@@ -151,6 +176,15 @@ class ForceProjector:
         solution = problem.solve(a, b, -2.0 * target)
         if solution.solved:
             return self._result(stance, mats, solution, proposed, True, 0.0, "", solution.solve_time)
+        if rate_bound:  # the safe set beyond the rate bound: safety first, without the bound
+            result = self.project(stance, proposed, s_mu, s_tau, min_normal_force, max_normal_force,
+                                  max_tangent_force)
+            reason = (f"the rate bound ({max_change:g} N per force component from the reference) "
+                      "and the safe set do not meet; projected without it")
+            if result.reason:
+                reason = f"{reason}; {result.reason}"
+            return dataclasses.replace(result, reason=reason, rate_bound_met=False,
+                                       solve_time=result.solve_time + solution.solve_time)
         rows, problem = self._fallback(stance, box)
         a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
         lever = params.femur_length + params.tibia_length  # turns a force violation into a torque one
@@ -185,6 +219,16 @@ class ForceProjector:
         correction = float(np.linalg.norm((forces - proposed)[mats.legs]))
         return ProjectionResult(feasible, solution.status, solution.solver_status, reason, forces, correction,
                                 violation, factors.s_mu, factors.s_tau, elapsed, solution.iterations)
+
+
+def _rate_rows(reference_local: np.ndarray, max_change: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``-max_change <= y - reference <= max_change`` for every force component of the stance toes,
+    as rows (column, sign, bound) like :meth:`ForceBox.rows`; ``reference_local`` is (n, 3) [N]."""
+    flat = reference_local.ravel()
+    columns = np.repeat(np.arange(len(flat)), 2)
+    signs = np.tile([1.0, -1.0], len(flat))
+    return columns, signs, signs * np.repeat(flat, 2) + max_change
 
 
 def _affine_shortcut(rows: ContactRows, a: np.ndarray, b: np.ndarray, target: np.ndarray,

@@ -15,6 +15,7 @@ from planner.posture.formulation import (
     Formulation,
     PostureWeights,
     StepBounds,
+    rounds_to_goal,
 )
 from planner.posture.planner import METHODS, SOLVERS, PosturePlanner, PostureSettings
 from planner.posture.result import PosturePlan
@@ -22,5 +23,5 @@ from planner.posture.result import PosturePlan
 __all__ = [
     "COM", "Footholds", "Formulation", "METHODS", "PosturePlan", "PosturePlanner", "PostureSettings",
     "PostureWeights", "ROUND_SIZE", "RPY", "SOLVERS", "StepBounds", "TOES", "nearest_footholds",
-    "nominal_stance",
+    "nominal_stance", "rounds_to_goal",
 ]

@@ -139,6 +139,14 @@ class StepBounds:
                 "max_rotation": self.max_rotation}
 
 
+def rounds_to_goal(terrain: Terrain, steps: StepBounds | None = None) -> int:
+    """The fewest rounds M whose COM step bounds cover the distance from the terrain's start to its
+    goal (a detour, around an obstacle say, needs more)."""
+    steps = steps if steps is not None else StepBounds()
+    ratio = np.abs(terrain.goal_com - terrain.start_com) / steps.com
+    return max(1, int(np.ceil(float(ratio.max()) - 1e-9)))
+
+
 # --- constraints and cost, each as the rows it adds ---------------------------------------------
 
 

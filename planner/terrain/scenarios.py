@@ -202,6 +202,33 @@ def angled(alpha_deg: float = 20.0, gap: float = WALL_GAP, mu: float = 1.0, clim
                    start + [0.0, 0.0, climb])
 
 
+def banded(gap: float = WALL_GAP, mu: float = 1.0, band: tuple[float, float] = (0.65, 0.75),
+           climb: float = 0.5) -> Terrain:
+    """Two parallel walls ``gap`` apart with a horizontal band missing on both: no wall at all
+    between heights ``band`` [m] (a crack, a window, a missing course of bricks).
+
+    Each wall is two regions, below and above the band (``EDGE_MARGIN`` away from its edges), on
+    two solid slabs; the toes must step across the band. Not one of the paper's scenarios: a
+    family of the terrain suite (:mod:`planner.suite`).
+    """
+    _check(mu, climb)
+    low, high = (float(v) for v in band)
+    if not EDGE_MARGIN < low < high < WALL_HEIGHT - EDGE_MARGIN:
+        raise InvalidInputError(f"banded: the band {band} must lie on the walls, low < high [m]")
+    half = gap / 2
+    y_range = (-WALL_WIDTH / 2, WALL_WIDTH / 2)
+    regions, boxes = [], []
+    for wall, sign in (("left", -1.0), ("right", 1.0)):
+        face = sign * half
+        regions += [wall_face(wall, face, y_range, (0.0, low - EDGE_MARGIN), f"{wall} below band", mu),
+                    wall_face(wall, face, y_range, (high + EDGE_MARGIN, WALL_HEIGHT), f"{wall} above band",
+                              mu)]
+        boxes += [wall_slab(wall, face, f"{wall} wall below", z_range=(0.0, low)),
+                  wall_slab(wall, face, f"{wall} wall above", z_range=(high, WALL_HEIGHT))]
+    start = np.array([0.0, 0.0, START_HEIGHT])
+    return Terrain("banded", tuple(regions), tuple(boxes), start, start + [0.0, 0.0, climb])
+
+
 BUILT_IN = {"parallel": parallel, "steps": steps, "obstacle": obstacle, "angled": angled}
 """The built-in scenarios by name, each a function returning a :class:`Terrain` with defaults."""
 ROUNDS = {"parallel": 5, "steps": 6, "obstacle": 12, "angled": 5}

@@ -63,22 +63,24 @@ def test_the_expert_climbs_every_built_in_scenario(name):
     assert record["peak"] < record["env"].hexapod.params.tau_max
 
 
-def test_zero_forces_make_the_robot_fall():
+def test_forces_the_walls_cannot_hold_make_a_toe_slip():
+    """The action matters: asking every toe for the largest push and no friction (a set that does
+    not carry the weight), or uniformly random forces, ends the episode with a slip within steps."""
     env = gym.make("TwoWallClimb-v0", scenario="parallel")
     u = env.unwrapped
     env.reset(seed=0)
-    zero = u.forces_to_action(np.zeros((6, 3)))
-    np.testing.assert_allclose(u.action_to_forces(zero), 0.0, atol=1e-9)
-    start = u.sim.body_state().position[2]
-    for _ in range(200):
-        _, _, terminated, truncated, info = env.step(zero)
-        if terminated or truncated:
-            break
-    drop = start - u.sim.body_state().position[2]
+    push = u.forces_to_action(np.zeros((6, 3)))
+    push[0::3] = 1.0
+    rng = np.random.default_rng(0)
+    for action in (lambda: push, lambda: rng.uniform(-1.0, 1.0, 18).astype(np.float32)):
+        env.reset(seed=0)
+        steps, terminated, truncated = 0, False, False
+        while not (terminated or truncated) and steps < 60:
+            _, _, terminated, truncated, info = env.step(action())
+            steps += 1
+        assert terminated and not info["is_success"] and steps < 60
+        assert info["termination_reason"].startswith(("fall", "slip"))
     env.close()
-    assert terminated and not info["is_success"]
-    assert info["termination_reason"].startswith(("fall", "slip"))
-    assert drop > 0.05
 
 
 def test_gymnasium_check_env_passes():
@@ -142,7 +144,7 @@ def test_expert_is_the_force_planner_at_the_measured_stance():
     for _ in range(3):
         env.step(u.expert_action())
     stance = u.measured_stance()
-    result = u.force_planner.solve(stance)
+    result = u.expert_planners[0].solve(stance)
     assert result.found
     np.testing.assert_allclose(stance.toes, u.sim.toe_positions())
     np.testing.assert_array_equal(stance.in_stance, u.command.in_stance)
@@ -165,7 +167,7 @@ def test_the_expert_action_is_a_balanced_force_set_as_executed():
         stance = u.measured_stance()
         action = u.expert_action()
         forces = u.action_to_forces(action)
-        if u.force_planner.solve(stance).found:
+        if u.expert_planners[0].solve(stance).found:
             mats = StanceMatrices.of(u.hexapod, stance)
             wrench = mats.equilibrium @ mats.to_local(forces).ravel() + mats.load
             np.testing.assert_allclose(wrench[:3], 0.0, atol=1e-3 * u.hexapod.params.weight)

@@ -2,18 +2,18 @@
 
 import pytest
 
-from climb_env.studies.feasibility_check import run_expert
+from climb_env.studies import expert_climb
 from planner import plan_climb, replan_forces, scenarios
 
 
 def test_a_feasible_point_climbs_and_a_force_failure_slips_in_simulation():
     plan = plan_climb(scenarios.angled(5.0, climb=0.2, mu=1.2), 2)
     assert plan.found, plan.reason
-    assert run_expert(plan, 1.2)[0] == "climbs"
+    assert expert_climb(plan, 1.2).outcome == "climbs"
     low = replan_forces(plan, plan.terrain.with_mu(0.3))
     assert low.status == "force_failure"
-    outcome, reason = run_expert(plan, 0.3)  # the same postures on walls the planner rejects
-    assert outcome in ("slips", "falls"), reason
+    climb = expert_climb(plan, 0.3)  # the same postures on walls the planner rejects
+    assert climb.outcome in ("slips", "falls"), climb.reason
 
 
 @pytest.mark.parametrize("alpha", [10.0, 20.0])
@@ -23,8 +23,8 @@ def test_the_expert_climbs_angled_walls_with_a_short_plan(alpha):
     # friction), so the body drifted along y and the toes slid at the first push.
     plan = plan_climb(scenarios.angled(alpha, climb=0.2, mu=1.2), 2)
     assert plan.found, plan.reason
-    outcome, reason = run_expert(plan, 1.2)
-    assert outcome == "climbs", reason
+    climb = expert_climb(plan, 1.2)
+    assert climb.outcome == "climbs", climb.reason
 
 
 def test_validate_feasibility_command_prints_the_agreement(capsys, tmp_path):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from climb_env.plan_store import default_rounds, make_plan, plan_path, shipped_plan
-from planner import ClimbPlan, ForcePlanner, Hexapod, HexapodParams, gait_instants, scenarios
+from climb_env.plan_store import make_plan, plan_path, shipped_plan
+from planner import ClimbPlan, ForcePlanner, Hexapod, HexapodParams, gait_instants, rounds_to_goal, scenarios
 
 
 @pytest.mark.parametrize("name", sorted(scenarios.BUILT_IN))
@@ -57,11 +57,11 @@ def test_the_posture_planner_still_makes_the_shipped_postures(name):
 
 
 def test_default_rounds_cover_the_climb_at_the_step_bounds():
-    assert default_rounds(scenarios.steps()) == 6  # 0.6 m at 0.1 m per round
-    assert default_rounds(scenarios.parallel(climb=0.1)) == 1
+    assert rounds_to_goal(scenarios.steps()) == 6  # 0.6 m at 0.1 m per round
+    assert rounds_to_goal(scenarios.parallel(climb=0.1)) == 1
     # the built-ins' rounds are these, except where the obstacle's detour needs more
     for name, rounds in scenarios.ROUNDS.items():
-        expected = default_rounds(scenarios.by_name(name))
+        expected = rounds_to_goal(scenarios.by_name(name))
         assert rounds == expected if name != "obstacle" else rounds > expected
 
 
