@@ -4,12 +4,14 @@
     python -m climb_env demo --scenario steps --video out.gif
     python -m climb_env compare-plan --scenario steps --plot compare.png
     python -m climb_env margin --out runs/margin        # the margin study on the terrain suite
+    python -m climb_env robustness --out runs/robustness  # randomised expert, random agent in the filter
 
 ``demo`` plays the expert (the force planner at the measured stance) and writes a GIF;
 ``compare-plan`` plays it and compares the simulated torques, friction use and normal forces
 with the plan's (the paper's Fig. 5); ``margin`` runs the expert over the terrain suite and a
-friction grid and reports how much of the planned safety factor survives execution. The work is
-done in :mod:`climb_env.studies`.
+friction grid and reports how much of the planned safety factor survives execution;
+``robustness`` runs seeded episodes of the built-ins (the expert under randomisation, a random
+agent inside the safety filter). The work is done in :mod:`climb_env.studies`.
 """
 
 from __future__ import annotations
@@ -113,6 +115,18 @@ def margin(args: argparse.Namespace) -> int:
     return 0
 
 
+def robustness(args: argparse.Namespace) -> int:
+    from climb_env.studies.robustness import robustness_study
+
+    study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds,
+                             args.agent or ["expert", "random"], args.s_mu, args.processes)
+    folder = study.save(args.out)
+    table = study.table()
+    print(table)
+    print(f"written: {folder / 'robustness.md'}, {folder / 'robustness.json'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m climb_env", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -160,6 +174,19 @@ def main(argv: list[str] | None = None) -> int:
     p_margin.add_argument("--out", default="runs/margin",
                           help="output folder (plans are cached in OUT/plans)")
     p_margin.set_defaults(run=margin)
+    text = ("seeded episodes of the built-in scenarios: the expert under wide randomisation, a random "
+            "agent inside the safety filter")
+    p_robust = sub.add_parser("robustness", help=text, description=text)
+    p_robust.add_argument("--scenario", action="append", choices=sorted(scenarios.BUILT_IN),
+                          help="only this scenario (repeatable); default: all")
+    p_robust.add_argument("--agent", action="append", choices=["expert", "random"],
+                          help="only this agent (repeatable); default: both")
+    p_robust.add_argument("--seeds", type=int, default=20,
+                          help="episodes per scenario and agent (seeds 0..N-1)")
+    p_robust.add_argument("--s-mu", type=float, default=1.8, help="the safety filter's S_mu")
+    p_robust.add_argument("--processes", type=int, default=None, help="worker processes (default: all cores)")
+    p_robust.add_argument("--out", default="runs/robustness", help="output folder")
+    p_robust.set_defaults(run=robustness)
     args = parser.parse_args(argv)
     return args.run(args)
 

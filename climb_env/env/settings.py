@@ -134,6 +134,12 @@ class EnvSettings:
     forces (else it solves with the plan's own f_min). The paper's optimum often leaves a stance
     toe at 0-5 N; realised, such a toe carries a few newtons with a tangential force of the same
     size, and its measured S_mu drops to 1.1 on plans made at 1.8."""
+    expert_max_normal_force: float = 120.0
+    """Largest normal force the expert asks of a stance toe [N] where the force planner finds such
+    forces (else up to ``normal_force_range[1]``). The paper's objective trades normal force for
+    torque margin and squeezes a six-leg stance with up to 160 N per toe; the stiffness model
+    (eq. 1) has no term for the load itself, and so squeezed legs on servos 20 % softer than
+    modelled buckle: the body sinks and falls (the parallel climb, ``stiffness_scale`` 0.8)."""
 
     # --- the reward ----------------------------------------------------------------------------
     progress_reward: float = 10.0
@@ -183,6 +189,8 @@ class EnvSettings:
                 ("tangent_force_max", lambda x: x > 0, "be positive [N]"),
                 ("expert_min_normal_force", lambda x: 0 <= x <= high,
                  f"be in [0, normal_force_range[1] = {high}] [N]"),
+                ("expert_max_normal_force", lambda x: self.expert_min_normal_force <= x,
+                 f"be at least expert_min_normal_force = {self.expert_min_normal_force} [N]"),
                 ("progress_reward", lambda x: x >= 0, "be non-negative"),
                 ("slip_penalty", lambda x: x >= 0, "be non-negative (it is subtracted) [1/m]"),
                 ("torque_soft_limit", lambda x: 0 <= x <= 1, "be a fraction of tau_max in [0, 1]"),

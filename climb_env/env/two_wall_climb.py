@@ -113,12 +113,14 @@ class TwoWallClimbEnv(gym.Env):
         """The walls simulated when nothing is randomised."""
         within_box = dataclasses.replace(plan.force_settings, max_normal_force=settings.normal_force_range[1],
                                          max_tangent_force=settings.tangent_force_max)
-        loaded = dataclasses.replace(within_box, min_normal_force=max(settings.expert_min_normal_force,
-                                                                      within_box.min_normal_force))
+        least = max(settings.expert_min_normal_force, within_box.min_normal_force)
+        loaded = dataclasses.replace(within_box, min_normal_force=least, max_normal_force=max(
+            least, min(settings.expert_max_normal_force, within_box.max_normal_force)))
         self.expert_planners = tuple(ForcePlanner(self.hexapod, force)
                                      for force in dict.fromkeys((loaded, within_box)))
-        """The expert: the plan's force planner within the action's box, first with every stance toe
-        loaded with ``expert_min_normal_force``, then (where that is infeasible) as the plan."""
+        """The expert: the plan's force planner within the action's box, first with every stance
+        toe's normal force between ``expert_min_normal_force`` and ``expert_max_normal_force``, then
+        (where that is infeasible) as the plan."""
         self.sim = ClimbSim(self.terrain, plan.params,
                             time_step=1.0 / (settings.control_hz * settings.substeps),
                             substeps=settings.substeps, gui=render_mode == "human")
@@ -135,6 +137,7 @@ class TwoWallClimbEnv(gym.Env):
         self._command: Command | None = None  # the command last executed (the first after reset)
         self._mu = np.full(N_LEGS, 1.0)      # the walls' friction at the toes (known to the robot)
         self._payload = 0.0                  # [kg]
+        self._drawn: dict[str, float | None] = {}
         self._readout: Readout | None = None  # the simulator after the last step
         self._normal = [0.0] * N_LEGS        # |normal force| per toe [N], plain floats
         self._tangential = [0.0] * N_LEGS    # |friction force| per toe [N]
@@ -202,6 +205,8 @@ class TwoWallClimbEnv(gym.Env):
             self.sim.set_terrain(terrain, widen=0.0)
             self.controller = self._controller(0.0)
             q0 = self.controller.joint_angles(0)
+            gap = None
+        self._drawn = {"mu": mu, "payload": payload, "stiffness_scale": scale, "wall_gap": gap}
         plan = self.controller.plan
         stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool),
                         self._mu, plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
@@ -228,6 +233,13 @@ class TwoWallClimbEnv(gym.Env):
         forces = np.zeros((N_LEGS, 3))
         forces[legs] = 40.0 * stance.normals[legs] + [0.0, 0.0, weight / legs.sum()]
         return forces
+
+    @property
+    def drawn(self) -> dict[str, float | None]:
+        """What the last reset drew (``settings.randomize``): ``mu`` (every wall's friction),
+        ``payload`` [kg], ``stiffness_scale`` (of the servos' gains) and ``wall_gap`` (added to the
+        gap between the walls [m]); None for what was not drawn (nominal)."""
+        return dict(self._drawn)
 
     # --- actions ------------------------------------------------------------------------
 

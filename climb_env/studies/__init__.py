@@ -9,7 +9,7 @@ from climb_env.studies.compare_plan import (
     simulate_against_plan,
 )
 from climb_env.studies.demo import play_expert, save_gif
-from climb_env.studies.episode import ExpertClimb, expert_climb
+from climb_env.studies.episode import Climb, expert_climb, play
 from climb_env.studies.feasibility_check import (
     SimulatedPoint,
     feasibility_summary,
@@ -18,7 +18,7 @@ from climb_env.studies.feasibility_check import (
 )
 
 __all__ = [
-    "ExpertClimb", "SimulatedPoint", "agreement", "agreement_report", "expert_climb", "feasibility_summary",
-    "play_expert", "plot_against_plan", "sample_points", "save_gif", "simulate_against_plan",
+    "Climb", "SimulatedPoint", "agreement", "agreement_report", "expert_climb", "feasibility_summary",
+    "play", "play_expert", "plot_against_plan", "sample_points", "save_gif", "simulate_against_plan",
     "validate_feasibility",
 ]

@@ -1,18 +1,23 @@
-"""One episode of the expert on a plan, summed up: what every study of the expert runs."""
+"""One episode, summed up: what every study of the environment runs."""
 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
 
 from climb_env.env import TwoWallClimbEnv
 from planner import ClimbPlan
 
 
 @dataclass(frozen=True)
-class ExpertClimb:
-    """What the expert did on one plan.
+class Climb:
+    """What an agent did in one episode.
 
     Attributes:
         outcome: ``"climbs"`` (the plan completed), ``"slips"`` (a loaded toe slid too far) or
@@ -23,6 +28,7 @@ class ExpertClimb:
             some toe was loaded; NaN when none was).
         max_slip: the largest slip of a loaded stance toe [m].
         seconds: wall time of the episode [s].
+        interventions: steps on which the safety filter changed the action (0 without one).
     """
 
     outcome: str
@@ -31,30 +37,46 @@ class ExpertClimb:
     min_s_mu: float
     max_slip: float
     seconds: float
+    interventions: int = 0
 
     @property
     def climbed(self) -> bool:
         return self.outcome == "climbs"
 
 
-def expert_climb(plan: ClimbPlan, mu: float | None = None, seed: int = 0, max_steps: int = 50_000,
-                 **settings) -> ExpertClimb:
-    """Play the expert on ``plan`` (walls of friction ``mu``, the plan's own when None) to the end of
-    the episode in a fresh environment with the given :class:`~climb_env.EnvSettings` fields."""
+def play(env: gym.Env, act: Callable[[np.ndarray], np.ndarray], seed: int = 0,
+         max_steps: int = 50_000) -> Climb:
+    """Run one episode of ``env`` (a TwoWallClimb-v0, possibly wrapped) from ``reset(seed=seed)``,
+    each action ``act(observation)``, to its end or ``max_steps``."""
     start = time.perf_counter()
-    env = TwoWallClimbEnv(plan=plan, mu=mu, **settings)
-    try:
-        env.reset(seed=seed)
-        steps, least, info, done = 0, math.inf, {}, False
-        while not done and steps < max_steps:
-            _, _, terminated, truncated, info = env.step(env.expert_action())
-            steps += 1
-            if info["s_mu"] > 0:  # 0: no loaded stance toe this step
-                least = min(least, info["s_mu"])
-            done = terminated or truncated
-    finally:
-        env.close()
+    observation, info = env.reset(seed=seed)
+    steps, least, done = 0, math.inf, False
+    while not done and steps < max_steps:
+        observation, _, terminated, truncated, info = env.step(act(observation))
+        steps += 1
+        if info["s_mu"] > 0:  # 0: no loaded stance toe this step
+            least = min(least, info["s_mu"])
+        done = terminated or truncated
     reason = info.get("termination_reason", "did not finish")
     outcome = "climbs" if info.get("is_success") else ("slips" if reason.startswith("slip") else "falls")
-    return ExpertClimb(outcome, reason, steps, least if math.isfinite(least) else math.nan,
-                       float(info.get("max_slip", math.nan)), time.perf_counter() - start)
+    return Climb(outcome, reason, steps, least if math.isfinite(least) else math.nan,
+                 float(info.get("max_slip", math.nan)), time.perf_counter() - start,
+                 int(info.get("filter_interventions", 0)))
+
+
+def expert_climb(plan: ClimbPlan, mu: float | None = None, seed: int = 0, max_steps: int = 50_000,
+                 **settings) -> Climb:
+    """Play the expert on ``plan`` (walls of friction ``mu``, the plan's own when None) to the end of
+    the episode in a fresh environment with the given :class:`~climb_env.EnvSettings` fields."""
+    env = TwoWallClimbEnv(plan=plan, mu=mu, **settings)
+    try:
+        return play(env, lambda _: env.expert_action(), seed, max_steps)
+    finally:
+        env.close()
+
+
+def worker_pool(processes: int):
+    """A process pool for episodes; each worker runs at most 8 tasks (PyBullet worlds leak a little)."""
+    # fork where there is one: a spawned worker re-imports PyBullet, cvxpy and SCIP, seconds each
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    return multiprocessing.get_context(method).Pool(processes, maxtasksperchild=8)

@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import multiprocessing
 import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -29,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from climb_env.studies.episode import expert_climb
+from climb_env.studies.episode import expert_climb, worker_pool
 from planner import ClimbPlan, ForceSettings, PostureSettings, SuiteTerrain, plan_climb, replan_forces
 
 MUS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.2)
@@ -136,16 +135,18 @@ class MarginStudy:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         from matplotlib.colors import ListedColormap
-        from matplotlib.patches import Patch
+        from matplotlib.patches import Patch, Rectangle
 
         names = self.terrains()
         mus = sorted({p.mu for p in self.points})
         codes = {"not simulated": 0, "climbs": 1, "slips": 2, "falls": 3}
         grid = np.full((len(names), len(mus)), np.nan)
-        fig, ax = plt.subplots(figsize=(1.0 + 0.9 * len(mus), 1.2 + 0.32 * len(names)))
+        fig, ax = plt.subplots(figsize=(max(8.0, 1.5 + 0.8 * len(mus)), 1.6 + 0.3 * len(names)))
         for p in self.points:
             i, j = names.index(p.terrain), mus.index(p.mu)
-            grid[i, j] = codes[p.outcome] if p.feasible or p.outcome != "not simulated" else 0
+            grid[i, j] = codes[p.outcome]
+            if not p.feasible and p.outcome != "not simulated":   # the plan at mu_min, slipperier walls
+                ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///", lw=0, alpha=0.4))
             if not math.isnan(p.min_s_mu):
                 style = "bold" if p.feasible and p.min_s_mu < TARGET_S_MU else "normal"
                 ax.text(j, i, f"{p.min_s_mu:.2f}", ha="center", va="center", fontsize=7, fontweight=style)
@@ -155,9 +156,9 @@ class MarginStudy:
         labels = [n + (" *" if any(p.holdout for p in self.points if p.terrain == n) else "") for n in names]
         ax.set_yticks(range(len(names)), labels, fontsize=7)
         ax.set_xlabel("friction coefficient mu of the walls")
-        ax.set_title(f"Expert in TwoWallClimb-v0, plans at S_mu = {self.s_mu:g}: least measured S_mu\n"
-                     "(bold: below 1.3; * holdout terrain; left of a terrain's first green cell: its plan "
-                     "at mu_min on slipperier walls)", fontsize=8)
+        ax.set_title(f"Expert in TwoWallClimb-v0 on plans made at S_mu = {self.s_mu:g}: least measured S_mu "
+                     f"of the loaded toes\n(bold: below {TARGET_S_MU}; hatched: the plan at the terrain's "
+                     "mu_min on slipperier walls; * holdout terrain)", fontsize=8)
         ax.legend(handles=[Patch(color=c, label=k) for k, c in zip(codes, colors)], fontsize=7,
                   loc="upper left", bbox_to_anchor=(1.0, 1.0))
         fig.tight_layout()
@@ -206,12 +207,6 @@ def _climbed(task: tuple) -> MarginPoint:
                        climb.seconds)
 
 
-def _pool(processes: int):
-    # fork where there is one: a spawned worker re-imports PyBullet, cvxpy and SCIP, seconds each
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    return multiprocessing.get_context(method).Pool(processes, maxtasksperchild=8)
-
-
 def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
                  force: ForceSettings | None = None, posture: PostureSettings | None = None,
                  settings: dict | None = None, processes: int | None = None,
@@ -233,7 +228,7 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
     settings = dict(settings or {})
     mus = tuple(sorted(float(m) for m in mus))
     processes = processes or os.cpu_count() or 1
-    pool = _pool(processes) if processes > 1 else None
+    pool = worker_pool(processes) if processes > 1 else None
     run = map if pool is None else pool.imap_unordered
     try:
         tasks = [(entry, posture, force, None if plan_dir is None else str(plan_dir)) for entry in suite]
@@ -261,8 +256,10 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
         wave = climbs + [(entry, walls[0], lowest, settings, seed) for entry, lowest, walls in below.values()
                          if walls]
         while wave:
-            done = list(run(_climbed, wave))
-            bar.update(len(done))
+            done = []
+            for point in run(_climbed, wave):
+                done.append(point)
+                bar.update()
             points += done
             wave = []
             for p in done:

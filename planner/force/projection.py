@@ -260,8 +260,8 @@ def _projector(params: HexapodParams) -> ForceProjector:
 
 def project_forces(stance: Stance, proposed, hexapod: Hexapod | None = None, s_mu: float = DEFAULT_S_MU,
                    s_tau: float = 1.0, min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE,
-                   max_normal_force: float = math.inf, max_tangent_force: float = math.inf
-                   ) -> ProjectionResult:
+                   max_normal_force: float = math.inf, max_tangent_force: float = math.inf,
+                   reference=None, max_change: float = math.inf) -> ProjectionResult:
     """Nearest safe forces to ``proposed`` (6, 3) [N]; see :meth:`ForceProjector.project`.
 
     Re-uses one :class:`ForceProjector` per robot parameter set, so repeated calls re-solve the
@@ -269,6 +269,6 @@ def project_forces(stance: Stance, proposed, hexapod: Hexapod | None = None, s_m
     """
     params = hexapod.params if hexapod is not None else HexapodParams()
     return _projector(params).project(stance, proposed, s_mu, s_tau, min_normal_force, max_normal_force,
-                                      max_tangent_force)
+                                      max_tangent_force, reference, max_change)
 
 

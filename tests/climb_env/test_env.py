@@ -217,6 +217,9 @@ def test_randomisation_draws_from_the_ranges():
     assert np.all((mu >= 0.6) & (mu <= 0.7))
     assert u.sim.total_mass() == pytest.approx(u.hexapod.params.mass + 0.5)
     assert u.sim.widen == pytest.approx(0.01)
+    drawn = u.drawn
+    assert drawn["mu"] == pytest.approx(mu[0]) and drawn["payload"] == 0.5 and drawn["wall_gap"] == 0.02
+    assert drawn["stiffness_scale"] is None  # not randomised: nominal
     # The toes followed the walls: every toe in contact after the reset.
     assert u.sim.toe_contacts().in_contact.all()
     env.close()

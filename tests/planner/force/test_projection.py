@@ -98,3 +98,26 @@ def test_a_box_too_small_to_carry_the_weight_is_infeasible_with_the_reason():
     assert not result.feasible and "force box" in result.reason
     with pytest.raises(InvalidInputError, match="max_normal_force"):
         project_forces(stance, np.zeros((6, 3)), min_normal_force=10.0, max_normal_force=5.0)
+
+
+def test_the_rate_bound_keeps_the_forces_near_the_reference_and_stays_safe(rng):
+    """With a reference and max_change, every force component of a stance toe (contact frame) stays
+    within max_change of the reference's, inside the safe set; a bound the safe set does not meet
+    is dropped and said so."""
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod)
+    reference = ForcePlanner(hexapod).solve(stance).forces
+    for _ in range(5):
+        proposed = reference + rng.normal(scale=60.0, size=(6, 3))
+        result = project_forces(stance, proposed, reference=reference, max_change=10.0)
+        assert result.feasible and result.rate_bound_met
+        check_safe(hexapod, stance, result.forces, 1.8, 1.0, 2.0)
+        change = np.einsum("lij,lj->li", stance.frames, result.forces - reference)
+        assert np.abs(change).max() <= 10.0 * (1 + 1e-6)
+        unbounded = project_forces(stance, proposed)
+        assert result.correction >= unbounded.correction - 1e-9   # a subset: never nearer
+    far = project_forces(stance, reference, reference=np.zeros((6, 3)), max_change=5.0)
+    assert far.feasible and not far.rate_bound_met and "rate bound" in far.reason
+    check_safe(hexapod, stance, far.forces, 1.8, 1.0, 2.0)
+    with pytest.raises(InvalidInputError, match="max_change"):
+        project_forces(stance, reference, reference=reference, max_change=0.0)

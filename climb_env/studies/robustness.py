@@ -1,0 +1,156 @@
+"""The robustness study: seeded episodes of the built-in scenarios for two agents the planner's
+margin should carry.
+
+* ``expert`` under randomisation (:data:`WIDE`: mu, payload, servo stiffness, wall gap drawn per
+  seed). The expert knows the drawn mu and payload (a privileged expert, the best case); for each
+  draw the study also asks the force planner whether the plan's postures are feasible at that mu
+  and payload (S_mu = 1.8): a draw the planner rejects is reported but is not the expert's to climb.
+* ``random``: uniformly random actions inside :class:`~climb_env.SafetyFilter` at S_mu = 1.8 on
+  the nominal scenario, each seed a different stream of proposals: whatever a policy proposes,
+  does the robot stay on the walls?
+
+``python -m climb_env robustness`` runs it over processes with a progress bar and writes a table
+(per scenario and agent) and every episode as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from climb_env.env import Randomization, TwoWallClimbEnv
+from climb_env.plan_store import shipped_plan
+from climb_env.safety_filter import SafetyFilter
+from climb_env.studies.episode import play, worker_pool
+from planner import DEFAULT_S_MU, replan_forces
+
+WIDE = Randomization(mu=(0.6, 1.2), payload=(0.0, 3.0), stiffness_scale=(0.8, 1.2), wall_gap=(-0.01, 0.01))
+"""The randomisation of the study: wider than the environment's default ranges."""
+AGENTS = ("expert", "random")
+
+
+@dataclass(frozen=True)
+class RobustEpisode:
+    """One seeded episode.
+
+    Attributes:
+        scenario, agent, seed: which episode.
+        mu, payload, stiffness_scale, wall_gap: what the reset drew (None: nominal).
+        feasible: whether the force planner finds the plan's forces at the drawn mu and payload
+            (always True without randomisation).
+        outcome: ``"climbs"``, ``"slips"`` or ``"falls"``; reason: the termination reason.
+        min_s_mu: least measured S_mu of the loaded stance toes; max_slip: largest loaded-toe slip [m].
+        interventions: steps on which the filter changed the proposal (the random agent).
+        steps, seconds: the episode's length [control steps] and wall time [s].
+    """
+
+    scenario: str
+    agent: str
+    seed: int
+    mu: float | None
+    payload: float | None
+    stiffness_scale: float | None
+    wall_gap: float | None
+    feasible: bool
+    outcome: str
+    reason: str
+    min_s_mu: float
+    max_slip: float
+    interventions: int
+    steps: int
+    seconds: float
+
+
+def _episode(task: tuple) -> RobustEpisode:
+    scenario, agent, seed, s_mu = task
+    if agent == "expert":
+        env = TwoWallClimbEnv(scenario, randomize=WIDE)
+        act = lambda _: env.expert_action()  # noqa: E731
+        wrapped = env
+    elif agent == "random":
+        env = TwoWallClimbEnv(scenario)
+        wrapped = SafetyFilter(env, s_mu=s_mu)
+        rng = np.random.default_rng([0, seed])  # the proposals of agents.RandomAgent(seed=0)
+        act = lambda _: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)  # noqa: E731
+    else:
+        raise ValueError(f"agent must be one of {AGENTS}, got {agent!r}")
+    try:
+        climb = play(wrapped, act, seed)
+        drawn = env.drawn
+    finally:
+        wrapped.close()
+    feasible = True
+    if drawn["mu"] is not None or drawn["payload"] is not None:
+        plan = env.plan
+        terrain = plan.terrain if drawn["mu"] is None else plan.terrain.with_mu(drawn["mu"])
+        feasible = replan_forces(plan, terrain, payload=drawn["payload"] or 0.0).found
+    return RobustEpisode(scenario, agent, seed, drawn["mu"], drawn["payload"], drawn["stiffness_scale"],
+                         drawn["wall_gap"], feasible, climb.outcome, climb.reason, climb.min_s_mu,
+                         climb.max_slip, climb.interventions, climb.steps, climb.seconds)
+
+
+@dataclass(frozen=True)
+class RobustnessStudy:
+    """Every episode of a run, with a table of them."""
+
+    episodes: tuple[RobustEpisode, ...]
+    s_mu: float
+
+    def table(self) -> str:
+        """Markdown: per scenario and agent, the episodes, the feasible draws, how many of those
+        climbed, slipped and fell, and the least measured S_mu over them."""
+        rows = ["| scenario | agent | episodes | feasible draws | climbs | slips | falls | least S_mu "
+                "| largest slip [mm] | filter interventions per step |", "|---" * 10 + "|"]
+        keys = dict.fromkeys((e.scenario, e.agent) for e in self.episodes)
+        for scenario, agent in keys:
+            group = [e for e in self.episodes if (e.scenario, e.agent) == (scenario, agent)]
+            feasible = [e for e in group if e.feasible]
+            count = {o: sum(e.outcome == o for e in feasible) for o in ("climbs", "slips", "falls")}
+            least = min((e.min_s_mu for e in feasible if not math.isnan(e.min_s_mu)), default=math.nan)
+            slip = max((e.max_slip for e in feasible), default=math.nan)
+            per_step = (sum(e.interventions for e in group) / max(1, sum(e.steps for e in group))
+                        if agent == "random" else math.nan)
+            rows.append(f"| {scenario} | {agent} | {len(group)} | {len(feasible)} | {count['climbs']} | "
+                        f"{count['slips']} | {count['falls']} | {least:.2f} | {1e3 * slip:.1f} | "
+                        + ("-" if math.isnan(per_step) else f"{per_step:.2f}") + " |")
+        failed = [e for e in self.episodes if e.feasible and e.outcome != "climbs"]
+        lines = [f"- {e.scenario}, {e.agent}, seed {e.seed}: {e.outcome} ({e.reason})" for e in failed]
+        return "\n".join(rows + ([""] + lines if lines else []))
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``robustness.json`` and ``robustness.md`` into ``folder``; returns the folder."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        data = {"s_mu": self.s_mu, "randomization": asdict(WIDE),
+                "episodes": [asdict(e) for e in self.episodes]}
+        (folder / "robustness.json").write_text(json.dumps(data, indent=1))
+        (folder / "robustness.md").write_text(self.table() + "\n")
+        return folder
+
+
+def robustness_study(scenarios: Sequence[str], seeds: int = 20, agents: Sequence[str] = AGENTS,
+                     s_mu: float = DEFAULT_S_MU, processes: int | None = None,
+                     progress: bool = True) -> RobustnessStudy:
+    """Run ``seeds`` episodes (reset seeds 0 .. seeds-1) of each agent on each built-in scenario."""
+    for scenario in scenarios:
+        shipped_plan(scenario)  # an unknown name fails here, not in a worker
+    unknown = sorted(set(agents) - set(AGENTS))
+    if unknown:
+        raise ValueError(f"unknown agents {unknown}; choose among {AGENTS}")
+    tasks = [(scenario, agent, seed, s_mu) for scenario in scenarios for agent in agents
+             for seed in range(seeds)]
+    processes = processes or os.cpu_count() or 1
+    if processes > 1:
+        with worker_pool(processes) as pool:
+            episodes = list(tqdm(pool.imap(_episode, tasks), total=len(tasks), desc="episodes",
+                                 disable=not progress))
+    else:
+        episodes = [_episode(t) for t in tqdm(tasks, desc="episodes", disable=not progress)]
+    return RobustnessStudy(tuple(episodes), s_mu)

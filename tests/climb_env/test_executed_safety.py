@@ -1,0 +1,115 @@
+"""Facts about executed safety: the simulator's friction is Coulomb's, and the margin the plans are
+made with (S_mu = 1.8) survives execution on terrains nobody tuned for, for the expert and for a
+random agent inside the safety filter."""
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
+from climb_env.sim import ROLLING_FRICTION, TOE_FRICTION
+from climb_env.studies import expert_climb
+from climb_env.studies.margin import MUS, TARGET_S_MU
+from climb_env.studies.robustness import robustness_study
+from planner import PostureSettings, plan_climb, replan_forces, terrain_suite
+
+SUITE = {entry.name: entry for entry in terrain_suite()}
+
+
+@pytest.fixture
+def client():
+    cid = pb.connect(pb.DIRECT)
+    yield cid
+    pb.disconnect(physicsClientId=cid)
+
+
+def _pushed_toe_slides(client: int, mu: float, normal: float, tangential: float) -> float:
+    """How far [m] a toe sphere, pressed onto a wall with ``normal`` [N] and pushed along it with
+    ``tangential`` [N] for half a second, moves: the simulator's contact set-up (the toe's and the
+    wall's friction coefficients, friction anchor, no rolling friction), gravity off, the toe
+    carrying a leg's share of the robot's mass and unable to roll."""
+    pb.resetSimulation(physicsClientId=client)
+    pb.setGravity(0, 0, 0, physicsClientId=client)
+    pb.setPhysicsEngineParameter(fixedTimeStep=1 / 240, physicsClientId=client)
+    wall = pb.createMultiBody(0.0, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.05, 0.5, 0.5],
+                                                           physicsClientId=client),
+                              basePosition=[-0.05, 0, 0], physicsClientId=client)
+    pb.changeDynamics(wall, -1, lateralFriction=mu / TOE_FRICTION, rollingFriction=ROLLING_FRICTION,
+                      spinningFriction=ROLLING_FRICTION, restitution=0.0, physicsClientId=client)
+    radius = 0.015
+    sphere = pb.createCollisionShape(pb.GEOM_SPHERE, radius=radius, physicsClientId=client)
+    toe = pb.createMultiBody(2.0, sphere, basePosition=[radius, 0, 0], physicsClientId=client)
+    # welded to its tibia, a toe does not roll: a free sphere pushed at its centre would
+    pb.changeDynamics(toe, -1, lateralFriction=TOE_FRICTION, rollingFriction=ROLLING_FRICTION,
+                      spinningFriction=ROLLING_FRICTION, frictionAnchor=1, restitution=0.0,
+                      localInertiaDiagonal=[1e3, 1e3, 1e3], physicsClientId=client)
+    for _ in range(60):  # pressed on first
+        pb.applyExternalForce(toe, -1, [-normal, 0, 0], [radius, 0, 0], pb.WORLD_FRAME,
+                              physicsClientId=client)
+        pb.stepSimulation(physicsClientId=client)
+    start = np.array(pb.getBasePositionAndOrientation(toe, physicsClientId=client)[0])
+    for _ in range(120):
+        position = pb.getBasePositionAndOrientation(toe, physicsClientId=client)[0]
+        pb.applyExternalForce(toe, -1, [-normal, 0, tangential], position, pb.WORLD_FRAME,
+                              physicsClientId=client)
+        pb.stepSimulation(physicsClientId=client)
+    end = np.array(pb.getBasePositionAndOrientation(toe, physicsClientId=client)[0])
+    return float(np.linalg.norm((end - start)[1:]))
+
+
+@pytest.mark.parametrize("mu", [0.5, 1.0])
+def test_contact_friction_is_coulomb(client, mu):
+    """A toe pushed along the wall holds at 5 % below mu f_n and slides at 5 % beyond it."""
+    normal = 50.0
+    assert _pushed_toe_slides(client, mu, normal, 0.95 * mu * normal) < 1e-4
+    assert _pushed_toe_slides(client, mu, normal, 1.05 * mu * normal) > 0.05
+
+
+def _lowest_feasible(entry):
+    """The terrain's plan at the least friction of the study's grid where it is feasible."""
+    base = plan_climb(entry.terrain, entry.rounds, posture=PostureSettings(solver="bnb", time_limit=120),
+                      payload=entry.payload)
+    assert base.found, base.reason
+    for mu in MUS:
+        plan = replan_forces(base, base.terrain.with_mu(mu))
+        if plan.found:
+            return plan, mu
+    raise AssertionError(f"{entry.name}: no feasible mu on the grid")
+
+
+def _check_margin(name: str) -> None:
+    entry = SUITE[name]
+    plan, mu = _lowest_feasible(entry)
+    payload = {"randomize": {"payload": (entry.payload, entry.payload)}} if entry.payload else {}
+    climb = expert_climb(plan, mu, **payload)
+    assert climb.climbed, f"{name} at mu = {mu}: {climb.reason}"
+    assert climb.min_s_mu >= TARGET_S_MU, f"{name} at mu = {mu}: least measured S_mu {climb.min_s_mu:.2f}"
+
+
+@pytest.mark.parametrize("name", ["gap-2", "band-3", "payload-3"])
+def test_the_expert_keeps_the_margin_at_the_least_feasible_friction(name):
+    """At the least friction its plan is feasible at (S_mu = 1.8), the expert climbs the terrain and
+    the least measured S_mu of its loaded stance toes stays above 1.3."""
+    _check_margin(name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(SUITE))
+def test_the_expert_keeps_the_margin_on_every_suite_terrain(name):
+    _check_margin(name)
+
+
+def test_a_random_agent_inside_the_filter_climbs_without_a_fall():
+    """Uniformly random proposals, projected at the paper's S_mu = 1.8, climb the whole plan."""
+    (episode,) = robustness_study(["parallel"], seeds=1, agents=["random"], processes=1,
+                                  progress=False).episodes
+    assert episode.outcome == "climbs", episode.reason
+    assert episode.interventions > 0
+    assert episode.min_s_mu >= TARGET_S_MU
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["parallel", "steps", "angled", "obstacle"])
+def test_a_random_agent_inside_the_filter_climbs_every_built_in(scenario):
+    study = robustness_study([scenario], seeds=3, agents=["random"], progress=False)
+    assert [e.outcome for e in study.episodes] == ["climbs"] * 3, study.table()
