@@ -69,7 +69,7 @@ from climb_env.env.slip import SlipTracker
 from climb_env.errors import InvalidValueError
 from climb_env.gait import PHASES, Command, GaitController, MeasuredFootholds, executed_plan
 from climb_env.plan_store import make_plan, shipped_plan
-from climb_env.sim import ClimbSim, Readout
+from climb_env.sim import NO_DISPLAY, ClimbSim, Readout, display_available
 from planner import N_LEGS, ClimbPlan, ForcePlanner, Hexapod, Stance, Terrain, UnreachableError
 
 OBS_SIZE = 86
@@ -104,6 +104,9 @@ class TwoWallClimbEnv(gym.Env):
                  settings: EnvSettings | None = None, **changes) -> None:
         if render_mode not in (None, "rgb_array", "human"):
             raise InvalidValueError("render_mode", render_mode, "be None, 'rgb_array' or 'human'")
+        if render_mode == "human" and not display_available():
+            raise InvalidValueError("render_mode", render_mode, "be None or 'rgb_array' without a display",
+                                    message=NO_DISPLAY)
         self.settings = settings = (settings if settings is not None else EnvSettings()).replace(**changes)
         """The environment's settings, validated (one frozen value)."""
         self.render_mode = render_mode
@@ -124,7 +127,10 @@ class TwoWallClimbEnv(gym.Env):
         self.sim = ClimbSim(self.terrain, plan.params,
                             time_step=1.0 / (settings.control_hz * settings.substeps),
                             substeps=settings.substeps, gui=render_mode == "human")
-        self.metadata = {**self.metadata, "render_fps": int(round(settings.control_hz))}
+        # Only the modes this machine can show: Gymnasium's check_env makes the environment in each.
+        modes = [m for m in self.metadata["render_modes"] if m != "human" or display_available()]
+        self.metadata = {**self.metadata, "render_modes": modes,
+                         "render_fps": int(round(settings.control_hz))}
         self._controllers: dict[float, GaitController] = {}
         self.controller = self._controller(0.0)
         """The gait executor of the current episode (its footholds follow a randomised gap)."""

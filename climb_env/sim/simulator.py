@@ -30,6 +30,7 @@ import numpy as np
 import pybullet as pb
 
 from climb_env.errors import InvalidValueError
+from climb_env.sim.display import NO_DISPLAY, display_available
 from climb_env.sim.readout import BodyState, Readout, ToeContacts
 from climb_env.sim.urdf import hexapod_urdf, joint_names, toe_link_names
 from climb_env.sim.walls import wall_friction, wall_offsets
@@ -107,6 +108,8 @@ class ClimbSim:
         self.substeps = int(substeps)
         self.gui = bool(gui)
         self._client = -1
+        if gui and not display_available():
+            raise InvalidValueError("gui", True, "be False without a display", message=NO_DISPLAY)
         self._client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self._client < 0:
             raise RuntimeError("PyBullet could not connect" + (

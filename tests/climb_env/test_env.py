@@ -7,7 +7,7 @@ import pybullet as pb
 import pytest
 
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
-from climb_env import OBS_SIZE, REWARD_TERMS, TwoWallClimbEnv
+from climb_env import OBS_SIZE, REWARD_TERMS, InvalidValueError, TwoWallClimbEnv
 from planner import StanceMatrices, scenarios
 
 
@@ -83,11 +83,32 @@ def test_forces_the_walls_cannot_hold_make_a_toe_slip():
     env.close()
 
 
-def test_gymnasium_check_env_passes():
+def test_gymnasium_check_env_passes_with_its_default_arguments():
+    """Render checks included: on a headless machine (CI) the environment declares only the modes
+    it can show, so check_env makes it in rgb_array mode and never opens a GUI."""
     from gymnasium.utils.env_checker import check_env
 
     env = gym.make("TwoWallClimb-v0", scenario="parallel")
-    check_env(env.unwrapped, skip_render_check=True)
+    check_env(env.unwrapped)
+    env.close()
+
+
+@pytest.fixture
+def headless(monkeypatch):
+    from climb_env.sim import display_available
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    display_available.cache_clear()
+    yield
+    display_available.cache_clear()
+
+
+def test_human_rendering_without_a_display_is_a_clear_error(headless):
+    with pytest.raises(InvalidValueError, match="rgb_array") as caught:
+        gym.make("TwoWallClimb-v0", scenario="parallel", render_mode="human")
+    assert caught.value.name == "render_mode"
+    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+    assert env.metadata["render_modes"] == ["rgb_array"]
     env.close()
 
 
