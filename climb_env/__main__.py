@@ -116,10 +116,10 @@ def margin(args: argparse.Namespace) -> int:
 
 
 def robustness(args: argparse.Namespace) -> int:
-    from climb_env.studies.robustness import robustness_study
+    from climb_env.studies.robustness import AGENTS, robustness_study
 
-    study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds,
-                             args.agent or ["expert", "random"], args.s_mu, args.processes)
+    study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
+                             args.s_mu, args.processes)
     folder = study.save(args.out)
     table = study.table()
     print(table)
@@ -174,13 +174,14 @@ def main(argv: list[str] | None = None) -> int:
     p_margin.add_argument("--out", default="runs/margin",
                           help="output folder (plans are cached in OUT/plans)")
     p_margin.set_defaults(run=margin)
-    text = ("seeded episodes of the built-in scenarios: the expert under wide randomisation, a random "
-            "agent inside the safety filter")
+    text = ("seeded episodes of the built-in scenarios: the expert under wide randomisation (knowing the "
+            "drawn mu and payload, or only the nominal ones), a random agent inside the safety filter")
     p_robust = sub.add_parser("robustness", help=text, description=text)
     p_robust.add_argument("--scenario", action="append", choices=sorted(scenarios.BUILT_IN),
                           help="only this scenario (repeatable); default: all")
-    p_robust.add_argument("--agent", action="append", choices=["expert", "random"],
-                          help="only this agent (repeatable); default: both")
+    p_robust.add_argument("--agent", action="append",
+                          choices=["privileged-expert", "nominal-expert", "random-in-filter"],
+                          help="only this agent (repeatable); default: all three")
     p_robust.add_argument("--seeds", type=int, default=20,
                           help="episodes per scenario and agent (seeds 0..N-1)")
     p_robust.add_argument("--s-mu", type=float, default=1.8, help="the safety filter's S_mu")

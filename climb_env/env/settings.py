@@ -18,6 +18,8 @@ from climb_env.errors import InvalidValueError
 from climb_env.gait import FOOTHOLD_MARGIN, GaitTiming
 
 _NUMBER = (int, float, np.integer, np.floating)
+KNOWLEDGE = ("nominal", "privileged")
+"""The values of :attr:`EnvSettings.expert_knowledge`."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,12 @@ class EnvSettings:
     path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
     push and the legs' restoring forces squeeze unevenly."""
 
+    expert_knowledge: str = "nominal"
+    """What the expert and the safety filter know of a randomised episode: ``"nominal"`` (the walls'
+    mu the environment was made with, the plan's payload: what a robot without friction or mass
+    sensing knows, and what the S_mu margin is for) or ``"privileged"`` (the drawn mu and payload:
+    an upper bound, not a baseline). Without randomisation the two are the same."""
+
     # --- the action --------------------------------------------------------------------------
     normal_force_range: tuple[float, float] = (0.0, 160.0)
     """Normal force an action entry of -1 and +1 asks for [N]. The plans mostly stay below
@@ -176,6 +184,9 @@ class EnvSettings:
                             f"{type(timing).__name__}")
         object.__setattr__(self, "timing", timing)
         object.__setattr__(self, "randomize", Randomization.of(self.randomize))
+        if self.expert_knowledge not in KNOWLEDGE:
+            raise InvalidValueError("EnvSettings.expert_knowledge", self.expert_knowledge,
+                                    f"be one of {', '.join(map(repr, KNOWLEDGE))}")
         if self.mu is not None:
             self._number("mu", lambda mu: mu > 0, "be a positive friction coefficient (None: the terrain's)")
         substeps = self.substeps

@@ -141,8 +141,9 @@ class TwoWallClimbEnv(gym.Env):
         # The episode, set by reset() and advanced by step().
         self._step = 0                       # control steps executed
         self._command: Command | None = None  # the command last executed (the first after reset)
-        self._mu = np.full(N_LEGS, 1.0)      # the walls' friction at the toes (known to the robot)
-        self._payload = 0.0                  # [kg]
+        self._mu = np.full(N_LEGS, 1.0)      # the walls' friction at the toes
+        self._payload = plan.payload         # carried by the body [kg]
+        self._known_mu, self._known_payload = self._mu, self._payload  # what the expert and filter use
         self._drawn: dict[str, float | None] = {}
         self._readout: Readout | None = None  # the simulator after the last step
         self._normal = [0.0] * N_LEGS        # |normal force| per toe [N], plain floats
@@ -196,8 +197,14 @@ class TwoWallClimbEnv(gym.Env):
             terrain = self.terrain
         if widen != self.sim.widen or terrain is not self.sim.terrain:
             self.sim.set_terrain(terrain, widen=widen)
-        self._mu = np.array([terrain.region(name).mu for name in self.plan.instant_regions[0]])
-        self._payload = 0.0 if payload is None else payload
+        start_regions = self.plan.instant_regions[0]
+        self._mu = np.array([terrain.region(name).mu for name in start_regions])
+        self._payload = self.plan.payload if payload is None else payload
+        if self.settings.expert_knowledge == "privileged":
+            self._known_mu, self._known_payload = self._mu, self._payload
+        else:  # the walls and payload the environment was made with, not what this reset drew
+            self._known_mu = np.array([self.terrain.region(name).mu for name in start_regions])
+            self._known_payload = self.plan.payload
         params = self.plan.params
         self.sim.set_body_mass(params.body_mass + self._payload)
         nominal_kp = np.tile(np.asarray(params.joint_stiffness, dtype=float), (N_LEGS, 1))
@@ -214,9 +221,9 @@ class TwoWallClimbEnv(gym.Env):
             gap = None
         self._drawn = {"mu": mu, "payload": payload, "stiffness_scale": scale, "wall_gap": gap}
         plan = self.controller.plan
-        stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool),
-                        self._mu, plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
-                        self._payload)
+        stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool), self._known_mu,
+                        plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
+                        self._known_payload)
         forces = self._expert_forces(stance)
         if forces is None:
             forces = self._fallback_forces(stance)
@@ -277,16 +284,19 @@ class TwoWallClimbEnv(gym.Env):
 
     def measured_stance(self) -> Stance:
         """The stance as measured now: toes, body pose and joint angles from the simulator, with
-        the stance mask and footholds' normals the next action is applied with, the walls'
-        friction (known to the robot) and, with ``acceleration_feedforward``, the planned body's
-        acceleration (its inertial load ``m a`` joins gravity's)."""
+        the stance mask and footholds' normals the next action is applied with, the walls' friction
+        and the payload as ``expert_knowledge`` knows them (``"nominal"``: the walls the environment
+        was made with and the plan's payload, whatever a randomised reset drew; ``"privileged"``:
+        the drawn ones) and, with ``acceleration_feedforward``, the planned body's acceleration
+        (its inertial load ``m a`` joins gravity's)."""
         self._require_reset()
         reading, upcoming = self._readout, self._upcoming()
         body = reading.body
         acceleration = (self.controller.planned_acceleration(upcoming.step)
                         if self.settings.acceleration_feedforward else None)
         return Stance(reading.toe_positions, upcoming.normals, reading.joint_angles, upcoming.in_stance,
-                      self._mu, body.position, body.rotation_body_to_world, self._payload, acceleration)
+                      self._known_mu, body.position, body.rotation_body_to_world, self._known_payload,
+                      acceleration)
 
     def measured_contact_forces(self) -> np.ndarray:
         """The forces the walls exert on the toes now, world frame, (6, 3) [N] (the simulator's

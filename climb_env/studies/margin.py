@@ -199,9 +199,8 @@ def _planned(task: tuple) -> tuple[str, ClimbPlan]:
 
 def _climbed(task: tuple) -> MarginPoint:
     entry, mu, plan, settings, seed = task
-    payload = {"randomize": {"payload": (entry.payload, entry.payload)}} if entry.payload else {}
     planned_mu = float(np.min(plan.mu))
-    climb = expert_climb(plan, mu, seed, **settings, **payload)
+    climb = expert_climb(plan, mu, seed, **settings)  # the body carries the plan's payload
     return MarginPoint(entry.name, entry.family, entry.holdout, mu, planned_mu, planned_mu <= mu + 1e-12,
                        climb.outcome, climb.reason, climb.min_s_mu, climb.max_slip, climb.steps,
                        climb.seconds)

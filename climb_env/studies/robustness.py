@@ -1,13 +1,15 @@
 """The robustness study: seeded episodes of the built-in scenarios for two agents the planner's
 margin should carry.
 
-* ``expert`` under randomisation (:data:`WIDE`: mu, payload, servo stiffness, wall gap drawn per
-  seed). The expert knows the drawn mu and payload (a privileged expert, the best case); for each
-  draw the study also asks the force planner whether the plan's postures are feasible at that mu
-  and payload (S_mu = 1.8): a draw the planner rejects is reported but is not the expert's to climb.
-* ``random``: uniformly random actions inside :class:`~climb_env.SafetyFilter` at S_mu = 1.8 on
-  the nominal scenario, each seed a different stream of proposals: whatever a policy proposes,
-  does the robot stay on the walls?
+* ``privileged-expert`` under randomisation (:data:`WIDE`: mu, payload, servo stiffness, wall gap
+  drawn per seed), knowing the drawn mu and payload (``expert_knowledge="privileged"``, the best
+  case); for each draw the study also asks the force planner whether the plan's postures are
+  feasible at that mu and payload (S_mu = 1.8): a draw the planner rejects is reported but is not
+  the expert's to climb.
+* ``nominal-expert``: the same episodes, the expert knowing only the nominal mu and payload.
+* ``random-in-filter``: uniformly random actions inside :class:`~climb_env.SafetyFilter` at S_mu =
+  1.8 on the nominal scenario, each seed a different stream of proposals: whatever a policy
+  proposes, does the robot stay on the walls?
 
 ``python -m climb_env robustness`` runs it over processes with a progress bar and writes a table
 (per scenario and agent) and every episode as JSON.
@@ -33,7 +35,7 @@ from planner import DEFAULT_S_MU, replan_forces
 
 WIDE = Randomization(mu=(0.6, 1.2), payload=(0.0, 3.0), stiffness_scale=(0.8, 1.2), wall_gap=(-0.01, 0.01))
 """The randomisation of the study: wider than the environment's default ranges."""
-AGENTS = ("expert", "random")
+AGENTS = ("privileged-expert", "nominal-expert", "random-in-filter")
 
 
 @dataclass(frozen=True)
@@ -70,11 +72,11 @@ class RobustEpisode:
 
 def _episode(task: tuple) -> RobustEpisode:
     scenario, agent, seed, s_mu = task
-    if agent == "expert":
-        env = TwoWallClimbEnv(scenario, randomize=WIDE)
+    if agent.endswith("-expert"):
+        env = TwoWallClimbEnv(scenario, randomize=WIDE, expert_knowledge=agent.removesuffix("-expert"))
         act = lambda _: env.expert_action()  # noqa: E731
         wrapped = env
-    elif agent == "random":
+    elif agent == "random-in-filter":
         env = TwoWallClimbEnv(scenario)
         wrapped = SafetyFilter(env, s_mu=s_mu)
         rng = np.random.default_rng([0, seed])  # the proposals of agents.RandomAgent(seed=0)
@@ -116,7 +118,7 @@ class RobustnessStudy:
             least = min((e.min_s_mu for e in feasible if not math.isnan(e.min_s_mu)), default=math.nan)
             slip = max((e.max_slip for e in feasible), default=math.nan)
             per_step = (sum(e.interventions for e in group) / max(1, sum(e.steps for e in group))
-                        if agent == "random" else math.nan)
+                        if agent == "random-in-filter" else math.nan)
             rows.append(f"| {scenario} | {agent} | {len(group)} | {len(feasible)} | {count['climbs']} | "
                         f"{count['slips']} | {count['falls']} | {least:.2f} | {1e3 * slip:.1f} | "
                         + ("-" if math.isnan(per_step) else f"{per_step:.2f}") + " |")

@@ -8,7 +8,7 @@ import pytest
 
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
 from climb_env import OBS_SIZE, REWARD_TERMS, InvalidValueError, TwoWallClimbEnv
-from planner import StanceMatrices, scenarios
+from planner import PostureSettings, StanceMatrices, plan_climb, scenarios, terrain_suite
 
 
 def run_expert(env, max_steps: int = 100_000) -> dict:
@@ -223,6 +223,32 @@ def _trajectory(seed: int, steps: int = 40) -> np.ndarray:
     return np.array(rows)
 
 
+@pytest.mark.parametrize("knowledge", ["nominal", "privileged"])
+def test_the_expert_knows_the_drawn_walls_and_payload_only_when_privileged(knowledge):
+    env = TwoWallClimbEnv("parallel", randomize={"mu": (0.6, 0.7), "payload": (2.0, 2.0)},
+                          expert_knowledge=knowledge)
+    env.reset(seed=0)
+    stance = env.measured_stance()
+    if knowledge == "privileged":
+        np.testing.assert_allclose(stance.mu, env.drawn["mu"])
+        assert stance.payload == 2.0
+    else:  # the walls the environment was made with, the plan's payload
+        np.testing.assert_allclose(stance.mu, [env.terrain.region(r).mu for r in env.plan.instant_regions[0]])
+        assert stance.payload == env.plan.payload == 0.0
+    env.close()
+
+
+def test_the_body_carries_the_payload_its_plan_was_made_for():
+    entry = next(e for e in terrain_suite() if e.family == "payload")
+    plan = plan_climb(entry.terrain, entry.rounds, posture=PostureSettings(solver="bnb"),
+                      payload=entry.payload)
+    env = TwoWallClimbEnv(plan=plan)
+    env.reset(seed=0)
+    assert env.sim.total_mass() == pytest.approx(env.hexapod.params.mass + entry.payload)
+    assert env.measured_stance().payload == entry.payload
+    env.close()
+
+
 def test_same_seed_gives_the_same_trajectory():
     first, second, other = _trajectory(3), _trajectory(3), _trajectory(4)
     np.testing.assert_array_equal(first, second)
@@ -234,13 +260,12 @@ def test_randomisation_draws_from_the_ranges():
                    randomize={"mu": (0.6, 0.7), "payload": (0.5, 0.5), "wall_gap": (0.02, 0.02)})
     u = env.unwrapped
     env.reset(seed=0)
-    mu = u.measured_stance().mu
-    assert np.all((mu >= 0.6) & (mu <= 0.7))
+    drawn = u.drawn
+    assert 0.6 <= drawn["mu"] <= 0.7 and drawn["payload"] == 0.5 and drawn["wall_gap"] == 0.02
+    assert drawn["stiffness_scale"] is None  # not randomised: nominal
+    assert u.sim.terrain.region(u.plan.instant_regions[0][0]).mu == pytest.approx(drawn["mu"])
     assert u.sim.total_mass() == pytest.approx(u.hexapod.params.mass + 0.5)
     assert u.sim.widen == pytest.approx(0.01)
-    drawn = u.drawn
-    assert drawn["mu"] == pytest.approx(mu[0]) and drawn["payload"] == 0.5 and drawn["wall_gap"] == 0.02
-    assert drawn["stiffness_scale"] is None  # not randomised: nominal
     # The toes followed the walls: every toe in contact after the reset.
     assert u.sim.toe_contacts().in_contact.all()
     env.close()

@@ -80,8 +80,7 @@ def _lowest_feasible(entry):
 def _check_margin(name: str) -> None:
     entry = SUITE[name]
     plan, mu = _lowest_feasible(entry)
-    payload = {"randomize": {"payload": (entry.payload, entry.payload)}} if entry.payload else {}
-    climb = expert_climb(plan, mu, **payload)
+    climb = expert_climb(plan, mu)
     assert climb.climbed, f"{name} at mu = {mu}: {climb.reason}"
     assert climb.min_s_mu >= TARGET_S_MU, f"{name} at mu = {mu}: least measured S_mu {climb.min_s_mu:.2f}"
 
@@ -101,7 +100,7 @@ def test_the_expert_keeps_the_margin_on_every_suite_terrain(name):
 
 def test_a_random_agent_inside_the_filter_climbs_without_a_fall():
     """Uniformly random proposals, projected at the paper's S_mu = 1.8, climb the whole plan."""
-    (episode,) = robustness_study(["parallel"], seeds=1, agents=["random"], processes=1,
+    (episode,) = robustness_study(["parallel"], seeds=1, agents=["random-in-filter"], processes=1,
                                   progress=False).episodes
     assert episode.outcome == "climbs", episode.reason
     assert episode.interventions > 0
@@ -111,5 +110,5 @@ def test_a_random_agent_inside_the_filter_climbs_without_a_fall():
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["parallel", "steps", "angled", "obstacle"])
 def test_a_random_agent_inside_the_filter_climbs_every_built_in(scenario):
-    study = robustness_study([scenario], seeds=3, agents=["random"], progress=False)
+    study = robustness_study([scenario], seeds=3, agents=["random-in-filter"], progress=False)
     assert [e.outcome for e in study.episodes] == ["climbs"] * 3, study.table()
