@@ -26,6 +26,9 @@ class EnvConfig:
         max_episode_steps: time limit, None for the environment's registered one.
         rounds: climb only the first this many rounds of the scenario's plan (a short horizon
             whose success is reachable in a few hundred steps); None for the whole plan.
+        action_mode: ``"forces"``, ``"residual"`` or ``"internal"`` (``climb_env.EnvSettings``).
+        expert_knowledge: what the expert and the filter know of a randomised episode,
+            ``"nominal"`` (a baseline) or ``"privileged"`` (an upper bound).
     """
 
     scenario: str = "steps"
@@ -36,6 +39,8 @@ class EnvConfig:
     s_tau: float = 1.0
     max_episode_steps: int | None = None
     rounds: int | None = None
+    action_mode: str = "forces"
+    expert_knowledge: str = "nominal"
 
     def __post_init__(self) -> None:
         if self.s_mu < 1 or self.s_tau < 1:
@@ -54,7 +59,8 @@ def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
     from climb_env import SafetyFilter, shipped_plan  # importing climb_env registers TwoWallClimb-v0
 
     kwargs = {"scenario": config.scenario, "mu": config.mu, "randomize": config.randomize,
-              "render_mode": render_mode}
+              "render_mode": render_mode, "action_mode": config.action_mode,
+              "expert_knowledge": config.expert_knowledge}
     if config.rounds is not None:
         kwargs["plan"] = shipped_plan(config.scenario).first_rounds(config.rounds)
     if config.max_episode_steps is not None:

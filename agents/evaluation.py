@@ -8,8 +8,10 @@ the raw metrics of several evaluations into a run folder.
 Metrics per episode: success (``info["is_success"]``), height climbed (the body's rise from the
 reset pose [m]), a fall (terminated without success; its ``termination_reason``), steps with
 ``info["cost"] > 0``, the lowest measured ``info["s_mu"]`` and ``info["s_tau"]``, the mean filter
-correction [N] (0 without the filter) and the wall time per step (the agent's ``predict`` plus the
-environment's ``step``, the filter included) [ms].
+correction [N] (0 without the filter), the servos' mechanical energy (``info["energy"]`` summed)
+[J] and the wall time per step (the agent's ``predict`` plus the environment's ``step``, the
+filter included) [ms]. Summaries carry 95 % confidence intervals (:mod:`agents.statistics`):
+Wilson's for the success and fall rates, a seeded BCa bootstrap for the means.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from tqdm.auto import tqdm
 from agents.agent import Agent
 from agents.envs import EnvConfig, make_env
 from agents.rl import is_fall
+from agents.statistics import Interval, mean_interval, rate_interval
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,7 @@ class EpisodeMetrics:
         mean_filter_correction: mean ``info["filter_correction"]`` [N], 0 without the filter.
         filter_infeasible_steps: steps where the filter found no safe forces.
         time_per_step: wall time of predict + step, averaged [s].
+        energy: the servos' mechanical work over the episode [J].
     """
 
     seed: int
@@ -63,6 +67,7 @@ class EpisodeMetrics:
     mean_filter_correction: float
     filter_infeasible_steps: int
     time_per_step: float
+    energy: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -83,6 +88,11 @@ class EvaluationSummary:
         min_s_tau: lowest measured S_tau over all episodes.
         mean_filter_correction: mean filter correction per step [N].
         time_per_step_ms: mean wall time per step [ms].
+        success: the success rate with its 95 % interval.
+        fall_rate: the fraction of episodes that fell, with its interval.
+        height: the mean height climbed [m] with its interval.
+        least_s_mu: the mean over episodes of each one's least measured S_mu, with its interval.
+        energy: the mean mechanical energy per episode [J] with its interval.
     """
 
     name: str
@@ -98,6 +108,11 @@ class EvaluationSummary:
     min_s_tau: float
     mean_filter_correction: float
     time_per_step_ms: float
+    success: Interval
+    fall_rate: Interval
+    height: Interval
+    least_s_mu: Interval
+    energy: Interval
 
 
 @dataclass(frozen=True)
@@ -125,7 +140,7 @@ def run_episode(agent: Agent, env: gym.Env, seed: int) -> EpisodeMetrics:
         agent.reset(seed)
     start_height = _body_height(env)
     steps = cost_steps = infeasible = 0
-    episode_return = correction = elapsed = 0.0
+    episode_return = correction = elapsed = energy = 0.0
     s_mu, s_tau = [], []
     terminated = truncated = False
     while not (terminated or truncated):
@@ -136,6 +151,7 @@ def run_episode(agent: Agent, env: gym.Env, seed: int) -> EpisodeMetrics:
         steps += 1
         episode_return += float(reward)
         cost_steps += int(info.get("cost", 0.0) > 0)
+        energy += float(info.get("energy", 0.0))
         s_mu.append(float(info.get("s_mu", float("nan"))))
         s_tau.append(float(info.get("s_tau", float("nan"))))
         if "filter_correction" in info:
@@ -147,12 +163,18 @@ def run_episode(agent: Agent, env: gym.Env, seed: int) -> EpisodeMetrics:
     climbed = _body_height(env) - start_height
     return EpisodeMetrics(seed, success, fell, reason, steps, episode_return, climbed, cost_steps,
                           _finite_min(s_mu), _finite_min(s_tau), correction / max(steps, 1),
-                          infeasible, elapsed / max(steps, 1))
+                          infeasible, elapsed / max(steps, 1), energy)
 
 
 def summarize(name: str, scenario: str, safety_filter: bool,
               episodes: Sequence[EpisodeMetrics]) -> EvaluationSummary:
     steps = sum(e.steps for e in episodes)
+    n = len(episodes)
+    intervals = (rate_interval(sum(e.success for e in episodes), n),
+                 rate_interval(sum(e.fell for e in episodes), n),
+                 mean_interval([e.height_climbed for e in episodes]),
+                 mean_interval([e.min_s_mu for e in episodes]),
+                 mean_interval([e.energy for e in episodes]))
     return EvaluationSummary(
         name, scenario, safety_filter, len(episodes),
         float(np.mean([e.success for e in episodes])),
@@ -160,7 +182,7 @@ def summarize(name: str, scenario: str, safety_filter: bool,
         sum(e.fell for e in episodes), sum(e.cost_steps for e in episodes), steps,
         _finite_min([e.min_s_mu for e in episodes]), _finite_min([e.min_s_tau for e in episodes]),
         sum(e.mean_filter_correction * e.steps for e in episodes) / max(steps, 1),
-        1e3 * sum(e.time_per_step * e.steps for e in episodes) / max(steps, 1))
+        1e3 * sum(e.time_per_step * e.steps for e in episodes) / max(steps, 1), *intervals)
 
 
 def evaluate(agent: Agent, scenario: str | None = None, episodes: int = 5, seed: int = 0,
@@ -212,22 +234,33 @@ def _number(value: float, digits: int) -> str:
     return f"{value:.{digits}f}"
 
 
+def _interval(value: Interval, digits: int, percent: bool = False) -> str:
+    if math.isnan(value.value):
+        return "-"
+    k = 100.0 if percent else 1.0
+    unit = " %" if percent else ""
+    return (f"{k * value.value:.{digits}f}{unit} [{k * value.low:.{digits}f}, "
+            f"{k * value.high:.{digits}f}]")
+
+
 def comparison_table(summaries: Sequence[EvaluationSummary]) -> str:
-    """A markdown table, one row per (agent, filter)."""
-    header = ("| agent | filter | episodes | success | height climbed [m] | falls | cost steps | "
-              "min S_mu | min S_tau | filter correction [N] | ms/step |")
-    rows = [header, "|" + "---|" * 11]
+    """A markdown table, one row per (agent, filter), with 95 % intervals in brackets."""
+    header = ("| agent | filter | episodes | success | falls | height climbed [m] | least S_mu (mean) | "
+              "min S_mu | min S_tau | energy [J] | cost steps | filter correction [N] | ms/step |")
+    rows = [header, "|" + "---|" * 13]
     for s in summaries:
         rows.append(f"| {s.name} | {'on' if s.safety_filter else 'off'} | {s.episodes} | "
-                    f"{100 * s.success_rate:.0f} % | {_number(s.mean_height_climbed, 3)} | {s.falls} | "
-                    f"{s.cost_steps}/{s.steps} | {_number(s.min_s_mu, 2)} | {_number(s.min_s_tau, 2)} | "
+                    f"{_interval(s.success, 0, True)} | {_interval(s.fall_rate, 0, True)} | "
+                    f"{_interval(s.height, 3)} | {_interval(s.least_s_mu, 2)} | {_number(s.min_s_mu, 2)} | "
+                    f"{_number(s.min_s_tau, 2)} | {_interval(s.energy, 0)} | {s.cost_steps}/{s.steps} | "
                     f"{_number(s.mean_filter_correction, 1) if s.safety_filter else '-'} | "
                     f"{_number(s.time_per_step_ms, 2)} |")
     return "\n".join(rows)
 
 
 def plot_comparison(summaries: Sequence[EvaluationSummary], path: str | Path) -> Path:
-    """Bars of success rate, height climbed, falls and cost-step fraction per (agent, filter)."""
+    """Bars of success rate, falls, height climbed and least S_mu per (agent, filter), each with
+    its 95 % interval."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -235,18 +268,21 @@ def plot_comparison(summaries: Sequence[EvaluationSummary], path: str | Path) ->
 
     labels = [f"{s.name}{' + filter' if s.safety_filter else ''}" for s in summaries]
     colors = ["tab:green" if s.safety_filter else "tab:blue" for s in summaries]
-    panels = [("success rate", [s.success_rate for s in summaries]),
-              ("height climbed [m]", [s.mean_height_climbed for s in summaries]),
-              ("falls / episode", [s.falls / s.episodes for s in summaries]),
-              ("steps with cost (fraction)", [s.cost_steps / max(s.steps, 1) for s in summaries])]
+    panels = [("success rate", [s.success for s in summaries]),
+              ("falls / episode", [s.fall_rate for s in summaries]),
+              ("height climbed [m]", [s.height for s in summaries]),
+              ("least measured S_mu (mean over episodes)", [s.least_s_mu for s in summaries])]
     width = max(4.0, 0.45 * len(summaries) + 1.5)  # per panel [inch]: room for every bar's label
     fig, axes = plt.subplots(2, 2, figsize=(2 * width, 8.0))
-    for ax, (title, values) in zip(axes.ravel(), panels):
-        ax.bar(range(len(values)), values, color=colors)
+    for ax, (title, intervals) in zip(axes.ravel(), panels):
+        values = np.array([i.value for i in intervals])
+        errors = np.abs([[i.value - i.low for i in intervals], [i.high - i.value for i in intervals]])
+        ax.bar(range(len(values)), values, color=colors, yerr=np.nan_to_num(errors), capsize=3)
         ax.set_xticks(range(len(values)), labels, fontsize=8, rotation=60, ha="right")
         ax.set_title(title)
     scenario = summaries[0].scenario if summaries else ""
-    fig.suptitle(f"TwoWallClimb-v0, scenario {scenario}: blue without, green with the safety filter")
+    fig.suptitle(f"TwoWallClimb-v0, scenario {scenario}: blue without, green with the safety filter "
+                 "(bars: 95 % intervals)")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -108,7 +108,8 @@ class SafetyFilter(gym.ActionWrapper):
         self._high = self.action_space.high
 
     def action(self, action) -> np.ndarray:
-        """The safe action closest to ``action`` (18,) at the current measured stance.
+        """The safe action closest to ``action`` at the current measured stance (in the environment's
+        ``action_mode``: the projection is of the forces the action asks for).
 
         Raises :class:`~climb_env.errors.InvalidActionError` (a ``ValueError``) only for a
         malformed action (wrong shape, NaN); any failure of the
@@ -162,9 +163,12 @@ class SafetyFilter(gym.ActionWrapper):
         """The projected forces in action units (lifted legs as proposed), the forces that action
         asks for (6, 3) [N], and whether the action's force range clipped them."""
         base = self.env.unwrapped
-        safe = np.asarray(base.forces_to_action(result.forces), dtype=np.float32)
-        lifted = np.repeat(~in_stance, 3)
-        safe[lifted] = proposed[lifted]
+        if base.settings.action_mode == "forces":
+            safe = np.asarray(base.forces_to_action(result.forces), dtype=np.float32)
+            lifted = np.repeat(~in_stance, 3)
+            safe[lifted] = proposed[lifted]
+        else:  # these modes bound the forces, not the action: the safe forces are expressible
+            safe = np.asarray(base.forces_to_action(result.forces, clip=False), dtype=np.float32)
         # forces_to_action clips to the action range: a safe force outside it comes back different.
         applied = base.action_to_forces(safe)
         clipped = float(np.abs(applied - result.forces)[in_stance].max()) > 1e-3

@@ -26,6 +26,7 @@ from planner.force import (
     ForceSettings,
     ProjectionResult,
     StanceMatrices,
+    equilibrium_matrix,
     project_forces,
 )
 from planner.gait import Instant, gait_instants
@@ -62,7 +63,8 @@ from planner.terrain import Box, ContactRegion, Terrain, scenarios
 __all__ = [
     "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "FAMILIES", "LEFT_LEGS", "LEG_NAMES", "N_LEGS",
     "RIGHT_LEGS", "Box", "checked_array", "ClimbPlan", "contact_frames", "ContactRegion",
-    "critical_friction", "Family", "feasibility_grid", "FeasibilityGrid", "ForcePlanner",
+    "critical_friction", "equilibrium_matrix", "Family", "feasibility_grid", "FeasibilityGrid",
+    "ForcePlanner",
     "ForceProjector", "ForceResult", "ForceSettings", "friction_margin", "gait_instants", "Hexapod",
     "HexapodParams", "Instant", "InvalidInputError", "joint_targets", "joint_torques",
     "linearized_rotation", "nearest_footholds", "nominal_stance", "plan_climb", "PlannerError",

@@ -39,13 +39,14 @@ class ActionMapping:
         """Force at an action entry of 0, (18,) [N]."""
         self._affine = tuple(zip(self.scale.tolist(), self.offset.tolist()))  # plain floats
 
-    def decode(self, action) -> list[float]:
-        """The 18 entries of ``action`` as plain floats; :class:`~climb_env.errors.InvalidActionError`
+    def decode(self, action, size: int = ACTION_SIZE) -> list[float]:
+        """The ``size`` entries of ``action`` as plain floats; :class:`~climb_env.errors.InvalidActionError`
         for a wrong shape or a NaN or inf entry."""
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != (ACTION_SIZE,):
-            raise InvalidActionError(f"action must have shape (18,) (contact forces of the six toes, "
-                                     f"leg-major), got {a.shape}", a.shape)
+        if a.shape != (size,):
+            what = ("contact forces of the six toes, leg-major" if size == ACTION_SIZE
+                    else "the internal mode's null-space coordinates")
+            raise InvalidActionError(f"action must have shape ({size},) ({what}), got {a.shape}", a.shape)
         values = a.tolist()
         if not math.isfinite(sum(values)):
             bad = np.flatnonzero(~np.isfinite(a)).tolist()

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from climb_env.env.action_modes import ACTION_MODES
 from climb_env.errors import InvalidValueError
 from climb_env.gait import FOOTHOLD_MARGIN, GaitTiming
 
@@ -35,9 +36,9 @@ class Randomization:
             with the walls.
     """
 
-    mu: tuple[float, float] | None = (0.8, 1.2)
-    payload: tuple[float, float] | None = (0.0, 1.0)
-    stiffness_scale: tuple[float, float] | None = (0.9, 1.1)
+    mu: tuple[float, float] | None = (0.6, 1.2)
+    payload: tuple[float, float] | None = (0.0, 3.0)
+    stiffness_scale: tuple[float, float] | None = (0.8, 1.2)
     wall_gap: tuple[float, float] | None = (-0.01, 0.01)
 
     def __post_init__(self) -> None:
@@ -130,6 +131,15 @@ class EnvSettings:
     an upper bound, not a baseline). Without randomisation the two are the same."""
 
     # --- the action --------------------------------------------------------------------------
+    action_mode: str = "forces"
+    """What an action is (:mod:`climb_env.env.action_modes`): ``"forces"`` (the contact forces, 18),
+    ``"residual"`` (a correction to the expert's forces, 18) or ``"internal"`` (null-space
+    coordinates of the equilibrium, 12: every action carries the load)."""
+    residual_scale: float = 30.0
+    """Force per unit of a residual action entry [N]."""
+    internal_scale: float = 160.0
+    """Force per unit of an internal action coordinate [N] (the expert's squeeze reaches ≈ 2.6 units of
+    60 N on the parallel climb)."""
     normal_force_range: tuple[float, float] = (0.0, 160.0)
     """Normal force an action entry of -1 and +1 asks for [N]. The plans mostly stay below
     ≈ 120 N, but the force planner's optimum at the first push of a round reaches 160-190 N, and
@@ -184,6 +194,9 @@ class EnvSettings:
                             f"{type(timing).__name__}")
         object.__setattr__(self, "timing", timing)
         object.__setattr__(self, "randomize", Randomization.of(self.randomize))
+        if self.action_mode not in ACTION_MODES:
+            raise InvalidValueError("EnvSettings.action_mode", self.action_mode,
+                                    f"be one of {', '.join(map(repr, ACTION_MODES))}")
         if self.expert_knowledge not in KNOWLEDGE:
             raise InvalidValueError("EnvSettings.expert_knowledge", self.expert_knowledge,
                                     f"be one of {', '.join(map(repr, KNOWLEDGE))}")
@@ -198,6 +211,8 @@ class EnvSettings:
                 ("control_hz", lambda x: x > 0, "be positive [Hz]"),
                 ("foothold_margin", lambda x: x >= 0, "be non-negative [m]"),
                 ("tangent_force_max", lambda x: x > 0, "be positive [N]"),
+                ("residual_scale", lambda x: x > 0, "be positive [N]"),
+                ("internal_scale", lambda x: x > 0, "be positive [N]"),
                 ("expert_min_normal_force", lambda x: 0 <= x <= high,
                  f"be in [0, normal_force_range[1] = {high}] [N]"),
                 ("expert_max_normal_force", lambda x: self.expert_min_normal_force <= x,

@@ -34,7 +34,8 @@ advance of the measured body along the plan's COM path, as a fraction of it) plu
 torques above ``torque_soft_limit`` of the limit, ``torque_penalty``) and ``reward_effort`` (squared
 action, ``effort_penalty``); each term is in ``info``. ``info["cost"]`` is 1.0 on a step with a
 safety violation (a loaded stance toe moving more than ``slip_cost`` this step, a servo at its
-torque limit, or measured S_mu < 1 over the loaded stance toes), else 0.0. The episode terminates
+torque limit, or measured S_mu < 1 over the loaded stance toes), else 0.0; ``info["energy"]`` is
+the servos' mechanical work in the step (``sum |tau dq|`` over the joints) [J]. The episode terminates
 when the robot falls (body ``max_drop`` below plan, tilted more than ``max_tilt``, a loaded stance
 toe slid more than ``max_slip`` since it was loaded, no servo targets, or a non-finite physics
 state) with ``info["termination_reason"]``, or when the plan is complete
@@ -50,7 +51,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from climb_env.env.actions import ACTION_SIZE, ActionMapping
+from climb_env.env.action_modes import InternalForces, action_size, bounded
+from climb_env.env.actions import ActionMapping
 from climb_env.env.rewards import (
     ComPath,
     effort_term,
@@ -70,7 +72,16 @@ from climb_env.errors import InvalidValueError
 from climb_env.gait import PHASES, Command, GaitController, MeasuredFootholds, executed_plan
 from climb_env.plan_store import make_plan, shipped_plan
 from climb_env.sim import NO_DISPLAY, ClimbSim, Readout, display_available
-from planner import N_LEGS, ClimbPlan, ForcePlanner, Hexapod, Stance, Terrain, UnreachableError
+from planner import (
+    N_LEGS,
+    ClimbPlan,
+    ForcePlanner,
+    Hexapod,
+    Stance,
+    StanceMatrices,
+    Terrain,
+    UnreachableError,
+)
 
 OBS_SIZE = 86
 """Length of the observation (the table of the module docstring)."""
@@ -135,7 +146,9 @@ class TwoWallClimbEnv(gym.Env):
         self.controller = self._controller(0.0)
         """The gait executor of the current episode (its footholds follow a randomised gap)."""
         self.action_mapping = ActionMapping(settings.normal_force_range, settings.tangent_force_max)
-        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
+        self._action_size = action_size(settings.action_mode)
+        self.action_space = spaces.Box(-1.0, 1.0, (self._action_size,), np.float32)
+        self._internal = InternalForces(self.controller.plan)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
         self._path = ComPath(plan.com)
         # The episode, set by reset() and advanced by step().
@@ -210,6 +223,7 @@ class TwoWallClimbEnv(gym.Env):
         nominal_kp = np.tile(np.asarray(params.joint_stiffness, dtype=float), (N_LEGS, 1))
         self.sim.set_gains(kp=nominal_kp * (1.0 if scale is None else scale), kd=params.joint_damping)
         self.controller = self._controller(widen)
+        self._expert_cache = (-1, None)
         try:
             q0 = self.controller.joint_angles(0)  # IK of the executed toes
         except UnreachableError as err:
@@ -220,6 +234,8 @@ class TwoWallClimbEnv(gym.Env):
             q0 = self.controller.joint_angles(0)
             gap = None
         self._drawn = {"mu": mu, "payload": payload, "stiffness_scale": scale, "wall_gap": gap}
+        if self._internal.plan is not self.controller.plan:
+            self._internal = InternalForces(self.controller.plan)
         plan = self.controller.plan
         stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool), self._known_mu,
                         plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
@@ -262,17 +278,52 @@ class TwoWallClimbEnv(gym.Env):
         return self._command
 
     def action_to_forces(self, action) -> np.ndarray:
-        """The forces an action asks for: wall on toe, world frame, (6, 3) [N].
+        """The forces an action (in ``action_mode``) asks for: wall on toe, world frame, (6, 3) [N].
 
-        Uses the contact frames of the footholds the next step applies it at; entries are clipped
-        to [-1, 1].
+        Uses the contact frames of the footholds the next step applies it at (and, in the residual
+        and internal modes, the measured stance); ``"forces"`` entries are clipped to [-1, 1], the
+        other modes' forces to the action's force box.
         """
-        values = np.asarray(action, dtype=float).reshape(ACTION_SIZE).tolist()
-        return self.action_mapping.to_forces(values, self._upcoming().frames)
+        self._require_reset()
+        values = self.action_mapping.decode(action, self._action_size)
+        return self._forces_of(values, self._upcoming())
 
-    def forces_to_action(self, forces) -> np.ndarray:
-        """The action asking for ``forces`` (6, 3) [N, world frame], clipped to [-1, 1], (18,) float32."""
-        return self.action_mapping.to_action(forces, self._upcoming().frames)
+    def forces_to_action(self, forces, clip: bool = True) -> np.ndarray:
+        """The action (in ``action_mode``) asking for ``forces`` (6, 3) [N, world frame], float32;
+        entries clipped to [-1, 1] unless ``clip`` is False (the residual and internal modes take
+        entries beyond it: the safety filter's output)."""
+        command = self._upcoming()
+        mode = self.settings.action_mode
+        if mode == "forces":
+            return self.action_mapping.to_action(forces, command.frames)
+        local = np.einsum("lij,lj->li", command.frames, np.asarray(forces, dtype=float))
+        if mode == "residual":
+            expert = np.einsum("lij,lj->li", command.frames, self._expert_world_forces())
+            residual = np.where(command.in_stance[:, None], local - expert, 0.0)
+            action = residual.ravel() / self.settings.residual_scale
+        else:
+            matrices = StanceMatrices.of(self.hexapod, self.measured_stance())
+            action = self._internal.to_coordinates(local[matrices.legs], matrices, command.instant,
+                                                   self.settings.internal_scale)
+        return (np.clip(action, -1.0, 1.0) if clip else action).astype(np.float32)
+
+    def _forces_of(self, values: list[float], command: Command) -> np.ndarray:
+        """World forces (6, 3) [N] of an action's decoded ``values`` applied with ``command``."""
+        s = self.settings
+        if s.action_mode == "forces":
+            return self.action_mapping.to_forces(values, command.frames)
+        frames = command.frames
+        if s.action_mode == "residual":
+            local = np.einsum("lij,lj->li", frames, self._expert_world_forces())
+            local = local + s.residual_scale * np.asarray(values).reshape(N_LEGS, 3)
+        else:
+            matrices = StanceMatrices.of(self.hexapod, self.measured_stance())
+            local = np.zeros((N_LEGS, 3))
+            local[matrices.legs] = self._internal.to_local(np.asarray(values), matrices, command.instant,
+                                                           s.internal_scale)
+        local = bounded(local, s.normal_force_range, s.tangent_force_max)
+        local[~command.in_stance] = 0.0
+        return np.einsum("lji,lj->li", frames, local)
 
     def _upcoming(self) -> Command:
         """The command the next action is applied with (the last one once the schedule is done).
@@ -318,13 +369,21 @@ class TwoWallClimbEnv(gym.Env):
         of the current instant.
         """
         self._require_reset()
+        return self.forces_to_action(self._expert_world_forces())
+
+    def _expert_world_forces(self) -> np.ndarray:
+        """The expert's forces for the next step (6, 3) [N, world frame], solved once per step."""
+        step, forces = self._expert_cache
+        if step == self._step:
+            return forces
         try:
             forces = self._expert_forces(self.measured_stance())
         except ValueError:  # a non-finite measurement: the episode is ending anyway
             forces = None
         if forces is None:
             forces = self.controller.plan.forces[self._upcoming().instant]
-        return self.forces_to_action(forces)
+        self._expert_cache = (self._step, forces)
+        return forces
 
     def _expert_forces(self, stance: Stance) -> np.ndarray | None:
         """The first of :attr:`expert_planners` to find forces at ``stance``: its forces, or None."""
@@ -342,10 +401,10 @@ class TwoWallClimbEnv(gym.Env):
 
     def step(self, action):
         self._require_reset()
-        values = self.action_mapping.decode(action)
+        values = self.action_mapping.decode(action, self._action_size)
         step, before = self._step, self._command
         command = self.controller.command(step)  # _upcoming() while the schedule lasts
-        forces = self.action_mapping.to_forces(values, command.frames)
+        forces = self._forces_of(values, command)
         footholds = self._footholds.positions if self.settings.measured_footholds else None
         try:
             targets = self.controller.joint_targets(step, forces, self._readout.body.position - command.com,
@@ -354,6 +413,7 @@ class TwoWallClimbEnv(gym.Env):
             self._command = command
             return self._ended(f"kinematics: no servo targets at step {step}: {err}")
         self.sim.set_joint_targets(targets)
+        angles_before = self._readout.joint_angles
         self.sim.step()
         self._command, self._step = command, step + 1
         if self.render_mode == "human":
@@ -370,6 +430,9 @@ class TwoWallClimbEnv(gym.Env):
                          self.hexapod.params.tau_max, s_mu)
         terminated, success, reason = self._get_termination(slip)
         info = self._info(cost, reward_info, s_mu, s_tau, reason=reason, success=success, slip=max(slip))
+        # the servos' mechanical work in the step, |tau . dq| per joint (motoring and braking alike)
+        moved = self._readout.joint_angles - angles_before
+        info["energy"] = float(np.abs(self.sim.mean_torques * moved).sum())
         return self._observation(), reward, terminated, False, info
 
     def _get_rew(self, values: list[float], moved: list[float]) -> tuple[float, dict[str, float]]:

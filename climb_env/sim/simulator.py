@@ -436,6 +436,13 @@ class ClimbSim:
         return np.array(self._torque_history[-1]).reshape(N_LEGS, 3)
 
     @property
+    def mean_torques(self) -> np.ndarray:
+        """Servo torques averaged over the substeps of the last control step, (6, 3) [N m]."""
+        if not self._torque_history:
+            return np.zeros((N_LEGS, 3))
+        return np.mean(self._torque_history, axis=0).reshape(N_LEGS, 3)
+
+    @property
     def peak_torques(self) -> np.ndarray:
         """Largest |torque| of each joint over the substeps of the last control step, (6, 3) [N m]."""
         if not self._torque_history:

@@ -1,7 +1,7 @@
 """The robustness study: seeded episodes of the built-in scenarios for two agents the planner's
 margin should carry.
 
-* ``privileged-expert`` under randomisation (:data:`WIDE`: mu, payload, servo stiffness, wall gap
+* ``privileged-expert`` under randomisation (:data:`RANDOMIZATION`: mu, payload, servo stiffness, wall gap
   drawn per seed), knowing the drawn mu and payload (``expert_knowledge="privileged"``, the best
   case); for each draw the study also asks the force planner whether the plan's postures are
   feasible at that mu and payload (S_mu = 1.8): a draw the planner rejects is reported but is not
@@ -33,8 +33,9 @@ from climb_env.safety_filter import SafetyFilter
 from climb_env.studies.episode import play, worker_pool
 from planner import DEFAULT_S_MU, replan_forces
 
-WIDE = Randomization(mu=(0.6, 1.2), payload=(0.0, 3.0), stiffness_scale=(0.8, 1.2), wall_gap=(-0.01, 0.01))
-"""The randomisation of the study: wider than the environment's default ranges."""
+RANDOMIZATION = Randomization()
+"""The randomisation of the study: the environment's default ranges (mu 0.6-1.2, payload 0-3 kg,
+servo stiffness ±20 %, wall gap ±1 cm)."""
 AGENTS = ("privileged-expert", "nominal-expert", "random-in-filter")
 
 
@@ -73,7 +74,8 @@ class RobustEpisode:
 def _episode(task: tuple) -> RobustEpisode:
     scenario, agent, seed, s_mu = task
     if agent.endswith("-expert"):
-        env = TwoWallClimbEnv(scenario, randomize=WIDE, expert_knowledge=agent.removesuffix("-expert"))
+        knowledge = agent.removesuffix("-expert")
+        env = TwoWallClimbEnv(scenario, randomize=RANDOMIZATION, expert_knowledge=knowledge)
         act = lambda _: env.expert_action()  # noqa: E731
         wrapped = env
     elif agent == "random-in-filter":
@@ -130,7 +132,7 @@ class RobustnessStudy:
         """Write ``robustness.json`` and ``robustness.md`` into ``folder``; returns the folder."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        data = {"s_mu": self.s_mu, "randomization": asdict(WIDE),
+        data = {"s_mu": self.s_mu, "randomization": asdict(RANDOMIZATION),
                 "episodes": [asdict(e) for e in self.episodes]}
         (folder / "robustness.json").write_text(json.dumps(data, indent=1))
         (folder / "robustness.md").write_text(self.table() + "\n")

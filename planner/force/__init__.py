@@ -9,10 +9,10 @@ from planner.force.projection import (
     ProjectionResult,
     project_forces,
 )
-from planner.force.rows import ContactRows, ForceBox, StanceMatrices
+from planner.force.rows import ContactRows, ForceBox, StanceMatrices, equilibrium_matrix
 
 __all__ = [
     "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "ContactRows", "ForceBox", "ForcePlanner",
     "ForceProjector", "ForceResult", "ForceSettings", "ProjectionResult", "StanceMatrices",
-    "project_forces",
+    "equilibrium_matrix", "project_forces",
 ]

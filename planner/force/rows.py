@@ -29,6 +29,14 @@ from planner.model.stance import Stance
 from planner.model.stiffness import wrench_maps
 
 
+def equilibrium_matrix(toes: np.ndarray, com: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """The map from the local forces of n toes (n, 3) at ``toes`` (n, 3) [m], in their contact
+    ``frames`` (n, 3, 3), to the wrench about ``com`` (eq. 3-5: G_k = [I; P_k], applied to C_k^T y_k),
+    (6, 3n)."""
+    wrench = wrench_maps(np.asarray(toes) - com)
+    return (wrench @ frames.transpose(0, 2, 1)).transpose(1, 0, 2).reshape(6, 3 * len(toes))
+
+
 @dataclass(frozen=True, eq=False)
 class StanceMatrices:
     """A stance's constraint data for its n stance legs, in local contact coordinates.
@@ -54,11 +62,9 @@ class StanceMatrices:
     @classmethod
     def of(cls, hexapod: Hexapod, stance: Stance) -> StanceMatrices:
         legs = stance.legs
-        n = len(legs)
         frames = stance.frames[legs]
-        wrench = wrench_maps(stance.toes[legs] - stance.com)  # G_k = [I; P_k] (eq. 5)
         world_from_local = frames.transpose(0, 2, 1)  # C_k^T
-        equilibrium = (wrench @ world_from_local).transpose(1, 0, 2).reshape(6, 3 * n)
+        equilibrium = equilibrium_matrix(stance.toes[legs], stance.com, frames)
         # The stance is validated already: skip the public method's checks on this hot path.
         jac = stance.rotation_body_to_world @ hexapod.leg_jacobians(legs, stance.joint_angles[legs])
         torque_blocks = jac.transpose(0, 2, 1) @ world_from_local

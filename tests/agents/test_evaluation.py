@@ -22,7 +22,9 @@ def test_planner_metrics_and_report(tmp_path, short):
     assert episode.min_s_mu >= 1.0  # the expert never slips by the measured friction ratio
     assert episode.time_per_step > 0
     table = (tmp_path / "comparison.md").read_text()
-    assert "| planner | off | 1 | 100 % |" in table
+    assert "| planner | off | 1 | 100 % [" in table  # success with its 95 % interval
+    assert result.summary.success.low < 1.0 == result.summary.success.high  # one episode rules out little
+    assert episode.energy > 0  # the servos did work lifting the body
     assert (tmp_path / "comparison.png").stat().st_size > 1000
     assert (tmp_path / "episodes.json").exists()
 
@@ -47,3 +49,18 @@ def test_table_lists_every_agent_and_filter_setting(short):
     table = comparison_table(results).splitlines()
     assert len(table) == 4
     assert table[2].startswith("| random | off |") and table[3].startswith("| random | on |")
+
+
+def test_the_intervals_are_wilsons_for_rates_and_a_bootstrap_for_means():
+    from agents.statistics import mean_interval, rate_interval
+
+    twenty = rate_interval(20, 20)
+    assert twenty.value == 1.0 and twenty.high == 1.0 and 0.80 < twenty.low < 0.86  # Wilson: 0.839
+    half = rate_interval(10, 20)
+    assert half.low < 0.5 < half.high and half.overlaps(rate_interval(14, 20))
+    assert not rate_interval(2, 20).overlaps(twenty)
+    sample = np.random.default_rng(0).normal(1.0, 0.1, 40)
+    ci = mean_interval(sample)
+    assert ci.low < 1.0 < ci.high and ci.high - ci.low < 0.1  # about 4 standard errors wide
+    assert mean_interval(sample) == ci  # seeded: reproducible
+    assert mean_interval([2.0, 2.0, float("nan")]) == (m := mean_interval([2.0])) and m.low == m.high == 2.0
