@@ -104,7 +104,8 @@ def margin(args: argparse.Namespace) -> int:
         raise SystemExit("no terrain of the suite matches --families / --terrains")
     out = Path(args.out)
     study = margin_study(suite, parse_range(args.mus), ForceSettings(s_mu=args.s_mu), settings=settings,
-                         processes=args.processes, plan_dir=out / "plans")
+                         processes=args.processes, plan_dir=out / "plans",
+                         climb_dir=out / "climbs")
     out.mkdir(parents=True, exist_ok=True)
     study.save(out / "margin.json")
     table = study.table()
@@ -172,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
                                "measured_footholds=false")
     p_margin.add_argument("--processes", type=int, default=None, help="worker processes (default: all cores)")
     p_margin.add_argument("--out", default="runs/margin",
-                          help="output folder (plans are cached in OUT/plans)")
+                          help="output folder (plans are cached in OUT/plans, finished climbs in "
+                               "OUT/climbs: a cut-off study resumes)")
     p_margin.set_defaults(run=margin)
     text = ("seeded episodes of the built-in scenarios: the expert under wide randomisation (knowing the "
             "drawn mu and payload, or only the nominal ones), a random agent inside the safety filter")

@@ -100,7 +100,7 @@ class EnvSettings:
     """Control (environment step) rate [Hz]."""
     substeps: int = 8
     """Physics substeps per control step; the physics step is ``1 / (control_hz * substeps)`` [s]
-    (1/240 s works, 1/120 s falls: see docs/ARCHITECTURE.md, Simulation)."""
+    (1/240 s and 1/180 s climb, 1/120 s slips at once: see docs/ARCHITECTURE.md, Simulation)."""
     timing: GaitTiming = GaitTiming()
     """The gait's phase durations and swing clearance: a :class:`GaitTiming`, or a dict of some of its
     fields (the others default); None: the defaults."""

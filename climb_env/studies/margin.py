@@ -11,7 +11,9 @@ re-run at the planner's S_mu, and
   survives execution lets that plan climb walls down to about ``mu_min / 1.8``.
 
 The episodes run over processes with a progress bar; the plans are cached in a folder so that a
-study with other environment settings reuses them. Results: a table per terrain, a heat map
+study with other environment settings reuses them, and so is each finished climb (keyed by its plan,
+mu, settings and seed), so that a study cut off part-way resumes where it stopped. Delete the
+folder after changing the code the climbs run. Results: a table per terrain, a heat map
 (terrain x mu) and every episode in JSON.
 """
 
@@ -198,18 +200,29 @@ def _planned(task: tuple) -> tuple[str, ClimbPlan]:
 
 
 def _climbed(task: tuple) -> MarginPoint:
-    entry, mu, plan, settings, seed = task
+    entry, mu, plan, settings, seed, folder = task
+    path = None
+    if folder is not None:
+        text = json.dumps([plan.to_dict(), mu, settings, seed], sort_keys=True, default=str)
+        path = Path(folder) / f"{entry.name}-mu{mu:g}-{hashlib.sha1(text.encode()).hexdigest()[:12]}.json"
+        if path.exists():
+            return MarginPoint(**json.loads(path.read_text()))
     planned_mu = float(np.min(plan.mu))
     climb = expert_climb(plan, mu, seed, **settings)  # the body carries the plan's payload
-    return MarginPoint(entry.name, entry.family, entry.holdout, mu, planned_mu, planned_mu <= mu + 1e-12,
-                       climb.outcome, climb.reason, climb.min_s_mu, climb.max_slip, climb.steps,
-                       climb.seconds)
+    point = MarginPoint(entry.name, entry.family, entry.holdout, mu, planned_mu, planned_mu <= mu + 1e-12,
+                        climb.outcome, climb.reason, climb.min_s_mu, climb.max_slip, climb.steps,
+                        climb.seconds)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(asdict(point)))
+    return point
 
 
 def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
                  force: ForceSettings | None = None, posture: PostureSettings | None = None,
                  settings: dict | None = None, processes: int | None = None,
-                 plan_dir: str | Path | None = None, seed: int = 0, progress: bool = True) -> MarginStudy:
+                 plan_dir: str | Path | None = None, climb_dir: str | Path | None = None, seed: int = 0,
+                 progress: bool = True) -> MarginStudy:
     """Run the study of the module docstring.
 
     Args:
@@ -220,11 +233,13 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
         settings: :class:`~climb_env.EnvSettings` fields for every episode (the execution levers).
         processes: worker processes (default: all cores; 1 runs here).
         plan_dir: a folder caching the plans (None: no cache).
+        climb_dir: a folder caching each finished climb (None: no cache).
         seed: every episode's reset seed.
     """
     force = force if force is not None else ForceSettings()
     posture = posture if posture is not None else PostureSettings(solver="bnb", time_limit=120.0)
     settings = dict(settings or {})
+    climb_dir = None if climb_dir is None else str(climb_dir)
     mus = tuple(sorted(float(m) for m in mus))
     processes = processes or os.cpu_count() or 1
     pool = worker_pool(processes) if processes > 1 else None
@@ -240,7 +255,7 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
             feasible = [mu for mu in mus if at[mu].found]
             for mu in mus:
                 if at[mu].found:
-                    climbs.append((entry, mu, at[mu], settings, seed))
+                    climbs.append((entry, mu, at[mu], settings, seed, climb_dir))
                 elif not feasible or mu > feasible[0]:
                     points.append(MarginPoint(entry.name, entry.family, entry.holdout, mu, math.nan, False,
                                               "not simulated", at[mu].reason[:300], math.nan, math.nan,
@@ -252,8 +267,8 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
                    disable=not progress)
         # waves: the feasible climbs and each terrain's first point below mu_min, then the next lower
         # point of every terrain whose last one climbed, until each has failed or the grid is done
-        wave = climbs + [(entry, walls[0], lowest, settings, seed) for entry, lowest, walls in below.values()
-                         if walls]
+        wave = climbs + [(entry, walls[0], lowest, settings, seed, climb_dir)
+                         for entry, lowest, walls in below.values() if walls]
         while wave:
             done = []
             for point in run(_climbed, wave):
@@ -267,7 +282,7 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
                 entry, lowest, walls = below[p.terrain]
                 lower = [m for m in walls if m < p.mu]
                 if lower:
-                    wave.append((entry, lower[0], lowest, settings, seed))
+                    wave.append((entry, lower[0], lowest, settings, seed, climb_dir))
         bar.close()
     finally:
         if pool is not None:
