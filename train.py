@@ -14,6 +14,8 @@ Subcommands (``python train.py <command> --help`` lists each one's options):
   train     PPO or SAC, with or without the safety filter, n_envs in parallel
   evaluate  one agent (planner, random, or a saved model) on seeded episodes
   compare   several agents on the same seeded episodes: a markdown table and a plot
+  sweep     PPO or SAC trained once per point of a grid of seeds and settings (local processes
+            or Ray Tune: --backend ray)
 
 Any option can also come from a YAML file (``--config run.yaml``): its keys are the option names
 (``timesteps: 20000``, ``safety_filter: true``, ``n_envs: 2``); options given on the command line win.
@@ -29,7 +31,7 @@ from pathlib import Path
 
 import yaml
 
-COMMANDS = ("demo", "collect", "bc", "dagger", "train", "evaluate", "compare")
+COMMANDS = ("demo", "collect", "bc", "dagger", "train", "evaluate", "compare", "sweep")
 
 
 def _env_options(parser: argparse.ArgumentParser) -> None:
@@ -69,10 +71,13 @@ def _demo_options(parser: argparse.ArgumentParser, episodes: int) -> None:
 
 
 def _eval_options(parser: argparse.ArgumentParser, episodes: int) -> None:
+    from planner import add_backend_arguments
+
     group = parser.add_argument_group("evaluation")
     group.add_argument("--episodes", type=int, default=episodes, help="evaluation episodes per agent")
     group.add_argument("--filter", choices=("off", "on", "both"), default="both",
                        help="evaluate without, with, or both without and with the safety filter")
+    add_backend_arguments(group, processes_default="the episodes run one after the other in this process")
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
@@ -111,18 +116,18 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     group.add_argument("--beta", type=float, default=0.5, help="probability the expert acts in round 1")
 
     train = add("train", "train PPO or SAC", "runs/train")
-    group = train.add_argument_group("RL")
-    group.add_argument("--algorithm", choices=("ppo", "sac"), default="ppo")
-    group.add_argument("--timesteps", type=int, default=10_000, help="environment steps")
-    group.add_argument("--safety-filter", action=argparse.BooleanOptionalAction, default=False,
-                       help="train inside the safety filter")
-    group.add_argument("--n-envs", type=int, default=1, help="parallel environments (SubprocVecEnv above 1)")
-    group.add_argument("--init-from", type=Path, default=None, help="start PPO from a saved BC/DAgger model")
-    group.add_argument("--lr", type=float, default=None, help="learning rate (default: the algorithm's)")
-    group.add_argument("--n-steps", type=int, default=512, help="PPO rollout length per environment")
-    group.add_argument("--batch-size", type=int, default=64, help="minibatch size")
-    group.add_argument("--checkpoint-every", type=int, default=5_000,
-                       help="steps between checkpoints (0: none)")
+    _rl_options(train)
+
+    sweep = add("sweep", "train PPO or SAC once per point of a grid of seeds and settings", "runs/sweep")
+    _rl_options(sweep)
+    group = sweep.add_argument_group("sweep")
+    group.add_argument("--seeds", default="0,1,2", help="training seeds, comma-separated")
+    group.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2",
+                       help="another grid axis (repeatable): an RLConfig field (learning_rate=3e-4,1e-3) or "
+                            "env. and an EnvConfig field (env.safety_filter=false,true)")
+    from planner import add_backend_arguments
+
+    add_backend_arguments(group, processes_default="all cores; Ray Tune gives each trial --n-envs CPUs")
 
     evaluate = add("evaluate", "evaluate one agent on seeded episodes", "runs/evaluate")
     evaluate.add_argument("--agent", default="planner",
@@ -134,6 +139,21 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
                          help="'planner', 'random', PATH or NAME=PATH (e.g. planner bc=runs/bc/model.zip)")
     _eval_options(compare, 5)
     return parser, sub
+
+
+def _rl_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("RL")
+    group.add_argument("--algorithm", choices=("ppo", "sac"), default="ppo")
+    group.add_argument("--timesteps", type=int, default=10_000, help="environment steps")
+    group.add_argument("--safety-filter", action=argparse.BooleanOptionalAction, default=False,
+                       help="train inside the safety filter")
+    group.add_argument("--n-envs", type=int, default=1, help="parallel environments (SubprocVecEnv above 1)")
+    group.add_argument("--init-from", type=Path, default=None, help="start PPO from a saved BC/DAgger model")
+    group.add_argument("--lr", type=float, default=None, help="learning rate (default: the algorithm's)")
+    group.add_argument("--n-steps", type=int, default=512, help="PPO rollout length per environment")
+    group.add_argument("--batch-size", type=int, default=64, help="minibatch size")
+    group.add_argument("--checkpoint-every", type=int, default=5_000,
+                       help="steps between checkpoints (0: none)")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -219,9 +239,12 @@ def _agent(spec: str, seed: int):
 
 def _compare(agents: list, args: argparse.Namespace, title: str) -> str:
     from agents import evaluate, write_report
+    from planner import backend_from
 
+    # in this process unless --backend or --processes asks for workers
+    backend = backend_from(args) if args.backend == "ray" or args.processes else None
     results = [evaluate(agent, args.scenario, args.episodes, args.seed, filter=on,
-                        env_config=_env_config(args), progress=args.progress)
+                        env_config=_env_config(args), progress=args.progress, backend=backend)
                for agent in agents for on in _filters(args.filter)]
     report = write_report(results, args.run_dir, title=title)
     table = report.read_text()
@@ -300,20 +323,42 @@ def run_dagger(args: argparse.Namespace) -> None:
     print(f"DAgger: {len(data)} samples after {config.iterations} iterations; saved {path}")
 
 
-def run_train(args: argparse.Namespace) -> None:
-    from agents import RLConfig, train_rl
+def _rl_config(args: argparse.Namespace):
+    from agents import RLConfig
 
-    config = RLConfig(algorithm=args.algorithm, env=_env_config(args, args.safety_filter),
-                      total_timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
-                      run_dir=str(args.run_dir), checkpoint_every=args.checkpoint_every,
-                      init_from=str(args.init_from) if args.init_from else None, learning_rate=args.lr,
-                      n_steps=args.n_steps, batch_size=args.batch_size, progress_bar=args.progress)
-    result = train_rl(config)
+    return RLConfig(algorithm=args.algorithm, env=_env_config(args, args.safety_filter),
+                    total_timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
+                    run_dir=str(args.run_dir), checkpoint_every=args.checkpoint_every,
+                    init_from=str(args.init_from) if args.init_from else None, learning_rate=args.lr,
+                    n_steps=args.n_steps, batch_size=args.batch_size, progress_bar=args.progress)
+
+
+def run_train(args: argparse.Namespace) -> None:
+    from agents import train_rl
+
+    result = train_rl(_rl_config(args))
     safety = result.safety
     print(f"{args.algorithm.upper()}{' + filter' if args.safety_filter else ''}: {safety['steps']} steps, "
           f"{safety['episodes']} episodes, {safety['falls']} falls, {safety['successes']} successes, "
           f"{safety['cost_steps']} steps with cost during training; saved {result.model_path}")
     print(f"tensorboard --logdir {args.run_dir / 'tensorboard'}")
+
+
+def run_sweep(args: argparse.Namespace) -> None:
+    from dataclasses import replace
+
+    from agents import sweep, sweep_table
+    from planner import backend_from
+
+    grid: dict[str, list] = {"seed": [int(v) for v in args.seeds.split(",")]}
+    for axis in args.vary:
+        key, sep, values = axis.partition("=")
+        if not sep or not values:
+            raise SystemExit(f"--vary {axis!r}: expected KEY=V1,V2 (e.g. learning_rate=3e-4,1e-3)")
+        grid[key.replace("-", "_")] = [yaml.safe_load(v) for v in values.split(",")]
+    rows = sweep(replace(_rl_config(args), progress_bar=False), grid, backend_from(args))
+    print(sweep_table(rows))
+    print(f"written: {args.run_dir / 'sweep.md'}, {args.run_dir / 'sweep.json'}")
 
 
 def run_evaluate(args: argparse.Namespace) -> None:
@@ -331,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(1)  # small networks: one thread each leaves the other core to the simulator
     {"demo": run_demo, "collect": run_collect, "bc": run_bc, "dagger": run_dagger, "train": run_train,
-     "evaluate": run_evaluate, "compare": run_compare}[args.command](args)
+     "evaluate": run_evaluate, "compare": run_compare, "sweep": run_sweep}[args.command](args)
     return 0
 
 

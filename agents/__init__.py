@@ -19,10 +19,12 @@ from agents.evaluation import (
 )
 from agents.planner_agent import PlannerAgent
 from agents.rl import RLConfig, SafetyMonitor, TrainResult, train_rl
+from agents.sweep import sweep, sweep_table, trial_configs
 
 __all__ = [
     "Agent", "BCConfig", "DAggerConfig", "Demonstrations", "EnvConfig", "EpisodeMetrics", "EvaluationResult",
     "EvaluationSummary", "ModelAgent", "NormalizedExtractor", "PlannerAgent", "RLConfig", "RandomAgent",
     "SafetyMonitor", "TrainResult", "algorithm_of", "comparison_table", "evaluate", "make_env",
-    "make_vec_env", "plot_comparison", "record", "train_bc", "train_dagger", "train_rl", "write_report",
+    "make_vec_env", "plot_comparison", "record", "sweep", "sweep_table", "train_bc", "train_dagger",
+    "train_rl", "trial_configs", "write_report",
 ]

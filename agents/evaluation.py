@@ -12,6 +12,10 @@ correction [N] (0 without the filter), the servos' mechanical energy (``info["en
 [J] and the wall time per step (the agent's ``predict`` plus the environment's ``step``, the
 filter included) [ms]. Summaries carry 95 % confidence intervals (:mod:`agents.statistics`):
 Wilson's for the success and fall rates, a seeded BCa bootstrap for the means.
+
+Episodes are independent and seeded, so they can run anywhere: in this process (the default), over
+local processes or as Ray tasks (``backend``, :mod:`planner.parallel`), with the same metrics but
+the wall time per step.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from agents.agent import Agent
 from agents.envs import EnvConfig, make_env
 from agents.rl import is_fall
 from agents.statistics import Interval, mean_interval, rate_interval
+from planner import Backend, parallel_map
 
 
 @dataclass(frozen=True)
@@ -185,10 +190,23 @@ def summarize(name: str, scenario: str, safety_filter: bool,
         1e3 * sum(e.time_per_step * e.steps for e in episodes) / max(steps, 1), *intervals)
 
 
+def _episode(task: tuple) -> EpisodeMetrics:
+    agent, config, seed = task
+    # A fresh environment per episode: a PyBullet world carries contact state across resets,
+    # so an episode is only exactly the same for every agent when it starts from a new one.
+    env = make_env(config)
+    try:
+        if hasattr(agent, "attach"):
+            agent.attach(env)
+        return run_episode(agent, env, seed)
+    finally:
+        env.close()
+
+
 def evaluate(agent: Agent, scenario: str | None = None, episodes: int = 5, seed: int = 0,
              filter: bool = False, *, name: str | None = None, env_config: EnvConfig | None = None,
              max_episode_steps: int | None = None, run_dir: str | Path | None = None,
-             progress: bool = False) -> EvaluationResult:
+             progress: bool = False, backend: Backend | None = None) -> EvaluationResult:
     """Evaluate ``agent`` on ``episodes`` seeded episodes (reset seeds ``seed, seed + 1, ...``).
 
     Args:
@@ -200,6 +218,7 @@ def evaluate(agent: Agent, scenario: str | None = None, episodes: int = 5, seed:
         env_config: the rest of the environment's settings (mu, randomisation, filter factors).
         max_episode_steps: time limit (overrides ``env_config.max_episode_steps``).
         run_dir: if given, the table, plot and metrics are written there.
+        backend: where the episodes run (None: one after the other in this process).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -208,17 +227,9 @@ def evaluate(agent: Agent, scenario: str | None = None, episodes: int = 5, seed:
                           max_episode_steps=max_episode_steps or base.max_episode_steps)
     name = name or getattr(agent, "name", type(agent).__name__)
     label = f"{name}{' + filter' if filter else ''}"
-    metrics = []
-    for i in tqdm(range(episodes), desc=label, disable=not progress, leave=False):
-        # A fresh environment per episode: a PyBullet world carries contact state across resets,
-        # so episode i is only exactly the same for every agent when it starts from a new one.
-        env = make_env(config)
-        try:
-            if hasattr(agent, "attach"):
-                agent.attach(env)
-            metrics.append(run_episode(agent, env, seed + i))
-        finally:
-            env.close()
+    tasks = [(agent, config, seed + i) for i in range(episodes)]
+    episodes_run = map(_episode, tasks) if backend is None else parallel_map(_episode, tasks, backend)
+    metrics = list(tqdm(episodes_run, total=episodes, desc=label, disable=not progress, leave=False))
     metrics = tuple(metrics)
     result = EvaluationResult(metrics, summarize(name, config.scenario, config.safety_filter, metrics))
     if run_dir is not None:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from planner import scenarios
+from planner import add_backend_arguments, backend_from, scenarios
 
 
 def make_plans(args: argparse.Namespace) -> int:
@@ -104,8 +104,8 @@ def margin(args: argparse.Namespace) -> int:
         raise SystemExit("no terrain of the suite matches --families / --terrains")
     out = Path(args.out)
     study = margin_study(suite, parse_range(args.mus), ForceSettings(s_mu=args.s_mu), settings=settings,
-                         processes=args.processes, plan_dir=out / "plans",
-                         climb_dir=out / "climbs")
+                         plan_dir=out / "plans", climb_dir=out / "climbs",
+                         backend=backend_from(args))
     out.mkdir(parents=True, exist_ok=True)
     study.save(out / "margin.json")
     table = study.table()
@@ -120,7 +120,7 @@ def robustness(args: argparse.Namespace) -> int:
     from climb_env.studies.robustness import AGENTS, robustness_study
 
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
-                             args.s_mu, args.processes)
+                             args.s_mu, backend=backend_from(args))
     folder = study.save(args.out)
     table = study.table()
     print(table)
@@ -171,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     p_margin.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
                           help="an EnvSettings field for every episode (repeatable), e.g. "
                                "measured_footholds=false")
-    p_margin.add_argument("--processes", type=int, default=None, help="worker processes (default: all cores)")
+    add_backend_arguments(p_margin)
     p_margin.add_argument("--out", default="runs/margin",
                           help="output folder (plans are cached in OUT/plans, finished climbs in "
                                "OUT/climbs: a cut-off study resumes)")
@@ -187,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     p_robust.add_argument("--seeds", type=int, default=20,
                           help="episodes per scenario and agent (seeds 0..N-1)")
     p_robust.add_argument("--s-mu", type=float, default=1.8, help="the safety filter's S_mu")
-    p_robust.add_argument("--processes", type=int, default=None, help="worker processes (default: all cores)")
+    add_backend_arguments(p_robust)
     p_robust.add_argument("--out", default="runs/robustness", help="output folder")
     p_robust.set_defaults(run=robustness)
     args = parser.parse_args(argv)

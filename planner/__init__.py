@@ -2,7 +2,8 @@
 contact-force problems, the posture planner and ``plan_climb``. This module is the package's API;
 docs/ARCHITECTURE.md maps the paper's equations and constraints to the functions.
 
-Layers (each imports only those above it in this list): ``errors``, ``status``, ``legs``;
+Layers (each imports only those above it in this list): ``errors``, ``status``, ``legs``,
+``parallel`` (where many tasks run: local processes or Ray);
 ``model`` (robot, rotations, stance, stiffness eq. 1-6, safety factors eq. 7-8) and ``terrain``;
 ``force`` (section IV-B) and ``posture`` (section IV-A), both on ``conic`` (Clarabel); ``gait``;
 ``climb`` (the two steps together); ``feasibility`` and ``plots``; ``__main__`` (the CLI).
@@ -46,6 +47,15 @@ from planner.model import (
     safety_factors,
     skew,
 )
+from planner.parallel import (
+    BACKENDS,
+    Backend,
+    add_backend_arguments,
+    backend_from,
+    parallel_map,
+    ray_available,
+    start_ray,
+)
 from planner.posture import (
     PosturePlan,
     PosturePlanner,
@@ -61,6 +71,8 @@ from planner.suite import FAMILIES, Family, SuiteTerrain, terrain_suite
 from planner.terrain import Box, ContactRegion, Terrain, scenarios
 
 __all__ = [
+    "add_backend_arguments", "BACKENDS", "Backend", "backend_from", "parallel_map", "ray_available",
+    "start_ray",
     "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "FAMILIES", "LEFT_LEGS", "LEG_NAMES", "N_LEGS",
     "RIGHT_LEGS", "Box", "checked_array", "ClimbPlan", "contact_frames", "ContactRegion",
     "critical_friction", "equilibrium_matrix", "Family", "feasibility_grid", "FeasibilityGrid",

@@ -79,9 +79,10 @@ def plan(args: argparse.Namespace) -> int:
 
 def feasibility(args: argparse.Namespace) -> int:
     from planner.feasibility import LABELS, feasibility_grid, parse_range
+    from planner.parallel import backend_from
 
     grid = feasibility_grid(parse_range(args.alpha), parse_range(args.mu), payload=args.payload,
-                            rounds=args.rounds, climb=args.climb, processes=args.processes)
+                            rounds=args.rounds, climb=args.climb, backend=backend_from(args))
     counts = {label.label: int((grid.labels == k).sum()) for k, label in enumerate(LABELS)}
     print(f"{grid.labels.size} grid points: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
     grid.save(args.save)
@@ -91,6 +92,7 @@ def feasibility(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from planner.parallel import add_backend_arguments
     from planner.posture import METHODS, SOLVERS
 
     parser = argparse.ArgumentParser(prog="python -m planner", description=__doc__,
@@ -134,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     p_feas.add_argument("--payload", type=float, default=0.0, help="extra mass carried [kg]")
     p_feas.add_argument("--rounds", type=int, default=2, help="rounds planned at each point")
     p_feas.add_argument("--climb", type=float, default=0.2, help="height climbed at each point [m]")
-    p_feas.add_argument("--processes", type=int, default=None, help="worker processes (default: all cores)")
+    add_backend_arguments(p_feas)
     p_feas.add_argument("--save", default="feasibility.json", help="where to write the grid (JSON)")
     p_feas.add_argument("--plot", default="feasibility.png", help="where to draw the regions (PNG)")
     p_feas.set_defaults(run=feasibility)

@@ -12,14 +12,12 @@ the three :class:`~planner.status.Status` values of a :class:`~planner.climb.Cli
 The postures do not depend on mu (the posture planner never reads it), so each alpha is planned
 once and only the force stage is re-run for every mu (:func:`planner.climb.replan_forces`); for
 the same reason a point feasible at some mu stays feasible at any higher mu. Alphas run in
-parallel over processes.
+parallel over local processes or Ray (:mod:`planner.parallel`).
 """
 
 from __future__ import annotations
 
 import json
-import multiprocessing
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +28,7 @@ from planner.climb import plan_climb, replan_forces
 from planner.errors import InvalidInputError
 from planner.force.planner import DEFAULT_S_MU, ForceSettings
 from planner.model.robot import Hexapod
+from planner.parallel import Backend, parallel_map
 from planner.posture.planner import PostureSettings
 from planner.status import Status
 from planner.terrain import scenarios
@@ -123,7 +122,7 @@ def _alpha_row(task: tuple) -> tuple[int, list[int], list[str]]:
 
 def feasibility_grid(alphas, mus, payload: float = 0.0, rounds: int = 2, climb: float = 0.2,
                      s_mu: float = DEFAULT_S_MU, processes: int | None = None, progress: bool = True,
-                     time_limit: float = 30.0) -> FeasibilityGrid:
+                     time_limit: float = 30.0, backend: Backend | None = None) -> FeasibilityGrid:
     """Label every (alpha, mu) point; see the module docstring.
 
     Args:
@@ -135,34 +134,20 @@ def feasibility_grid(alphas, mus, payload: float = 0.0, rounds: int = 2, climb: 
         processes: worker processes (default: all cores; 1 runs in this process).
         progress: show a progress bar over the alphas.
         time_limit: posture solver time limit per alpha [s].
+        backend: where the alphas run (default: local processes, ``processes`` of them).
     """
     alphas, mus = np.asarray(alphas, dtype=float), np.asarray(mus, dtype=float)
     if alphas.ndim != 1 or mus.ndim != 1 or not len(alphas) or not len(mus):
         raise InvalidInputError("alphas and mus must be non-empty 1-D sequences")
     if np.any(mus <= 0) or not np.all(np.isfinite(mus)):
         raise InvalidInputError(f"every mu must be positive, got {mus}")
-    processes = processes or os.cpu_count() or 1
+    backend = backend or Backend(processes=processes)
     tasks = [(i, a, mus.tolist(), payload, rounds, climb, s_mu, time_limit) for i, a in enumerate(alphas)]
     labels = np.zeros((len(alphas), len(mus)), dtype=int)
     reasons: list = [None] * len(alphas)
-    bar = tqdm(total=len(tasks), desc="feasibility (alphas)", disable=not progress)
-    if processes == 1:
-        results = map(_alpha_row, tasks)
-        pool = None
-    else:
-        # fork where there is one: a spawned worker re-imports cvxpy and SCIP, seconds each.
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        pool = multiprocessing.get_context(method).Pool(min(processes, len(tasks)))
-        results = pool.imap_unordered(_alpha_row, tasks)
-    try:
-        for index, row, why in results:
-            labels[index], reasons[index] = row, why
-            bar.update()
-    finally:
-        bar.close()
-        if pool is not None:
-            pool.close()
-            pool.join()
+    results = parallel_map(_alpha_row, tasks, backend, ordered=False)
+    for index, row, why in tqdm(results, total=len(tasks), desc="feasibility (alphas)", disable=not progress):
+        labels[index], reasons[index] = row, why
     return FeasibilityGrid(alphas, mus, labels, reasons, payload, rounds, climb)
 
 

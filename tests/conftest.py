@@ -5,3 +5,13 @@ import pytest
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)
+
+
+@pytest.fixture(scope="session")
+def local_ray():
+    """A local Ray with 2 CPUs for the session (the Ray backend's tests; `pip install .[ray]`)."""
+    ray = pytest.importorskip("ray", reason="the Ray backend's tests need `pip install -e .[dev]` (Ray)")
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import multiprocessing
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -74,9 +73,3 @@ def expert_climb(plan: ClimbPlan, mu: float | None = None, seed: int = 0, max_st
     finally:
         env.close()
 
-
-def worker_pool(processes: int):
-    """A process pool for episodes; each worker runs at most 8 tasks (PyBullet worlds leak a little)."""
-    # fork where there is one: a spawned worker re-imports PyBullet, cvxpy and SCIP, seconds each
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    return multiprocessing.get_context(method).Pool(processes, maxtasksperchild=8)

@@ -10,11 +10,11 @@ re-run at the planner's S_mu, and
   slipperier walls, down to where it fails: the simulated ``mu_min``. A margin S_mu = 1.8 that
   survives execution lets that plan climb walls down to about ``mu_min / 1.8``.
 
-The episodes run over processes with a progress bar; the plans are cached in a folder so that a
-study with other environment settings reuses them, and so is each finished climb (keyed by its plan,
-mu, settings and seed), so that a study cut off part-way resumes where it stopped. Delete the
-folder after changing the code the climbs run. Results: a table per terrain, a heat map
-(terrain x mu) and every episode in JSON.
+The episodes run over local processes or Ray (:mod:`planner.parallel`) with a progress bar. The
+plans are cached in a folder, so that a study with other environment settings reuses them, and so
+is each finished climb (keyed by its plan, mu, settings and seed), so that a study cut off part-way
+resumes where it stopped; delete the folder after changing the code the climbs run. Results: a
+table per terrain, a heat map (terrain x mu) and every episode in JSON.
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -30,8 +29,17 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from climb_env.studies.episode import expert_climb, worker_pool
-from planner import ClimbPlan, ForceSettings, PostureSettings, SuiteTerrain, plan_climb, replan_forces
+from climb_env.studies.episode import expert_climb
+from planner import (
+    Backend,
+    ClimbPlan,
+    ForceSettings,
+    PostureSettings,
+    SuiteTerrain,
+    parallel_map,
+    plan_climb,
+    replan_forces,
+)
 
 MUS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.2)
 """The friction coefficients of the study's grid: each terrain's plan is made at every one, and
@@ -222,7 +230,7 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
                  force: ForceSettings | None = None, posture: PostureSettings | None = None,
                  settings: dict | None = None, processes: int | None = None,
                  plan_dir: str | Path | None = None, climb_dir: str | Path | None = None, seed: int = 0,
-                 progress: bool = True) -> MarginStudy:
+                 progress: bool = True, backend: Backend | None = None) -> MarginStudy:
     """Run the study of the module docstring.
 
     Args:
@@ -231,63 +239,61 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
         force: the force settings the plans are made with (default: the planner's, S_mu = 1.8).
         posture: the posture settings (default: the branch-and-bound, 120 s limit).
         settings: :class:`~climb_env.EnvSettings` fields for every episode (the execution levers).
-        processes: worker processes (default: all cores; 1 runs here).
+        processes: local worker processes (default: all cores; 1 runs here).
         plan_dir: a folder caching the plans (None: no cache).
         climb_dir: a folder caching each finished climb (None: no cache).
         seed: every episode's reset seed.
+        backend: where the plans and climbs run (default: local processes, ``processes`` of them).
     """
     force = force if force is not None else ForceSettings()
     posture = posture if posture is not None else PostureSettings(solver="bnb", time_limit=120.0)
     settings = dict(settings or {})
     climb_dir = None if climb_dir is None else str(climb_dir)
     mus = tuple(sorted(float(m) for m in mus))
-    processes = processes or os.cpu_count() or 1
-    pool = worker_pool(processes) if processes > 1 else None
-    run = map if pool is None else pool.imap_unordered
-    try:
-        tasks = [(entry, posture, force, None if plan_dir is None else str(plan_dir)) for entry in suite]
-        plans = dict(tqdm(run(_planned, tasks), total=len(tasks), desc="planning the suite",
-                          disable=not progress))
-        points, climbs, below = [], [], {}
-        for entry in suite:
-            plan = plans[entry.name]
-            at = {mu: (replan_forces(plan, plan.terrain.with_mu(mu)) if plan.rounds else plan) for mu in mus}
-            feasible = [mu for mu in mus if at[mu].found]
-            for mu in mus:
-                if at[mu].found:
-                    climbs.append((entry, mu, at[mu], settings, seed, climb_dir))
-                elif not feasible or mu > feasible[0]:
-                    points.append(MarginPoint(entry.name, entry.family, entry.holdout, mu, math.nan, False,
-                                              "not simulated", at[mu].reason[:300], math.nan, math.nan,
-                                              0, 0.0))
-            if feasible:   # the plan at mu_min on slipperier walls, from the grid's next lower mu down
-                below[entry.name] = (entry, at[feasible[0]], sorted((m for m in mus if m < feasible[0]),
-                                                                    reverse=True))
-        bar = tqdm(total=len(climbs) + sum(len(b[2]) for b in below.values()), desc="climbing",
-                   disable=not progress)
-        # waves: the feasible climbs and each terrain's first point below mu_min, then the next lower
-        # point of every terrain whose last one climbed, until each has failed or the grid is done
-        wave = climbs + [(entry, walls[0], lowest, settings, seed, climb_dir)
-                         for entry, lowest, walls in below.values() if walls]
-        while wave:
-            done = []
-            for point in run(_climbed, wave):
-                done.append(point)
-                bar.update()
-            points += done
-            wave = []
-            for p in done:
-                if p.feasible or p.outcome != "climbs":
-                    continue
-                entry, lowest, walls = below[p.terrain]
-                lower = [m for m in walls if m < p.mu]
-                if lower:
-                    wave.append((entry, lower[0], lowest, settings, seed, climb_dir))
-        bar.close()
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
+    backend = backend or Backend(processes=processes)
+
+    def run(function, tasks):   # each worker runs at most 8 episodes: PyBullet worlds leak a little
+        return parallel_map(function, tasks, backend, ordered=False, max_tasks_per_worker=8)
+
+    tasks = [(entry, posture, force, None if plan_dir is None else str(plan_dir)) for entry in suite]
+    plans = dict(tqdm(run(_planned, tasks), total=len(tasks), desc="planning the suite",
+                      disable=not progress))
+    points, climbs, below = [], [], {}
+    for entry in suite:
+        plan = plans[entry.name]
+        at = {mu: (replan_forces(plan, plan.terrain.with_mu(mu)) if plan.rounds else plan) for mu in mus}
+        feasible = [mu for mu in mus if at[mu].found]
+        for mu in mus:
+            if at[mu].found:
+                climbs.append((entry, mu, at[mu], settings, seed, climb_dir))
+            elif not feasible or mu > feasible[0]:
+                points.append(MarginPoint(entry.name, entry.family, entry.holdout, mu, math.nan, False,
+                                          "not simulated", at[mu].reason[:300], math.nan, math.nan,
+                                          0, 0.0))
+        if feasible:   # the plan at mu_min on slipperier walls, from the grid's next lower mu down
+            below[entry.name] = (entry, at[feasible[0]], sorted((m for m in mus if m < feasible[0]),
+                                                                reverse=True))
+    bar = tqdm(total=len(climbs) + sum(len(b[2]) for b in below.values()), desc="climbing",
+               disable=not progress)
+    # waves: the feasible climbs and each terrain's first point below mu_min, then the next lower
+    # point of every terrain whose last one climbed, until each has failed or the grid is done
+    wave = climbs + [(entry, walls[0], lowest, settings, seed, climb_dir)
+                     for entry, lowest, walls in below.values() if walls]
+    while wave:
+        done = []
+        for point in run(_climbed, wave):
+            done.append(point)
+            bar.update()
+        points += done
+        wave = []
+        for p in done:
+            if p.feasible or p.outcome != "climbs":
+                continue
+            entry, lowest, walls = below[p.terrain]
+            lower = [m for m in walls if m < p.mu]
+            if lower:
+                wave.append((entry, lower[0], lowest, settings, seed, climb_dir))
+    bar.close()
     order = {entry.name: k for k, entry in enumerate(suite)}
     points.sort(key=lambda p: (order[p.terrain], p.mu))
     return MarginStudy(tuple(points), mus, force.s_mu, settings)

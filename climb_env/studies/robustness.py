@@ -11,7 +11,7 @@ margin should carry.
   1.8 on the nominal scenario, each seed a different stream of proposals: whatever a policy
   proposes, does the robot stay on the walls?
 
-``python -m climb_env robustness`` runs it over processes with a progress bar and writes a table
+``python -m climb_env robustness`` runs it over local processes or Ray with a progress bar and writes a table
 (per scenario and agent) and every episode as JSON.
 """
 
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -30,8 +29,8 @@ from tqdm import tqdm
 from climb_env.env import Randomization, TwoWallClimbEnv
 from climb_env.plan_store import shipped_plan
 from climb_env.safety_filter import SafetyFilter
-from climb_env.studies.episode import play, worker_pool
-from planner import DEFAULT_S_MU, replan_forces
+from climb_env.studies.episode import play
+from planner import DEFAULT_S_MU, Backend, parallel_map, replan_forces
 
 RANDOMIZATION = Randomization()
 """The randomisation of the study: the environment's default ranges (mu 0.6-1.2, payload 0-3 kg,
@@ -141,8 +140,9 @@ class RobustnessStudy:
 
 def robustness_study(scenarios: Sequence[str], seeds: int = 20, agents: Sequence[str] = AGENTS,
                      s_mu: float = DEFAULT_S_MU, processes: int | None = None,
-                     progress: bool = True) -> RobustnessStudy:
-    """Run ``seeds`` episodes (reset seeds 0 .. seeds-1) of each agent on each built-in scenario."""
+                     progress: bool = True, backend: Backend | None = None) -> RobustnessStudy:
+    """Run ``seeds`` episodes (reset seeds 0 .. seeds-1) of each agent on each built-in scenario,
+    over ``backend`` (default: local processes, ``processes`` of them)."""
     for scenario in scenarios:
         shipped_plan(scenario)  # an unknown name fails here, not in a worker
     unknown = sorted(set(agents) - set(AGENTS))
@@ -150,11 +150,7 @@ def robustness_study(scenarios: Sequence[str], seeds: int = 20, agents: Sequence
         raise ValueError(f"unknown agents {unknown}; choose among {AGENTS}")
     tasks = [(scenario, agent, seed, s_mu) for scenario in scenarios for agent in agents
              for seed in range(seeds)]
-    processes = processes or os.cpu_count() or 1
-    if processes > 1:
-        with worker_pool(processes) as pool:
-            episodes = list(tqdm(pool.imap(_episode, tasks), total=len(tasks), desc="episodes",
-                                 disable=not progress))
-    else:
-        episodes = [_episode(t) for t in tqdm(tasks, desc="episodes", disable=not progress)]
+    # each worker runs at most 8 episodes: PyBullet worlds leak a little
+    results = parallel_map(_episode, tasks, backend or Backend(processes=processes), max_tasks_per_worker=8)
+    episodes = list(tqdm(results, total=len(tasks), desc="episodes", disable=not progress))
     return RobustnessStudy(tuple(episodes), s_mu)

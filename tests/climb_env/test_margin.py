@@ -36,3 +36,13 @@ def test_the_margin_command_has_help(capsys):
     with pytest.raises(SystemExit):
         main(["margin", "--help"])
     assert "--set KEY=VALUE" in capsys.readouterr().out
+
+
+def test_the_margin_study_is_the_same_on_ray(tmp_path, local_ray):
+    from planner import Backend
+
+    entry = SuiteTerrain("short", "parallel", scenarios.parallel(climb=0.1), rounds=1)
+    runs = [margin_study([entry], mus=(1.0,), plan_dir=tmp_path / "plans", progress=False, backend=backend)
+            for backend in (Backend(processes=1), Backend("ray"))]
+    here, on_ray = ([(p.mu, p.outcome, p.min_s_mu, p.max_slip, p.steps) for p in r.points] for r in runs)
+    assert here == on_ray and here[0][1] == "climbs"
