@@ -100,7 +100,11 @@ class EnvSettings:
     """Control (environment step) rate [Hz]."""
     substeps: int = 8
     """Physics substeps per control step; the physics step is ``1 / (control_hz * substeps)`` [s]
-    (1/240 s and 1/180 s climb, 1/120 s slips at once: see docs/ARCHITECTURE.md, Simulation)."""
+    (1/240 s climbs the built-ins, 1/180 s not the angled walls, 1/120 s slips at once: see
+    docs/ARCHITECTURE.md, Simulation)."""
+    solver_iterations: int = 50
+    """Iterations of PyBullet's contact solver per physics step (PyBullet's default, 50); fewer make
+    a step cheaper (see docs/ARCHITECTURE.md, Simulation)."""
     timing: GaitTiming = GaitTiming()
     """The gait's phase durations and swing clearance: a :class:`GaitTiming`, or a dict of some of its
     fields (the others default); None: the defaults."""
@@ -202,10 +206,11 @@ class EnvSettings:
                                     f"be one of {', '.join(map(repr, KNOWLEDGE))}")
         if self.mu is not None:
             self._number("mu", lambda mu: mu > 0, "be a positive friction coefficient (None: the terrain's)")
-        substeps = self.substeps
-        if not (isinstance(substeps, _NUMBER) and float(substeps).is_integer() and substeps >= 1):
-            raise InvalidValueError("EnvSettings.substeps", self.substeps, "be a positive integer")
-        object.__setattr__(self, "substeps", int(self.substeps))
+        for name in ("substeps", "solver_iterations"):
+            value = getattr(self, name)
+            if not (isinstance(value, _NUMBER) and float(value).is_integer() and value >= 1):
+                raise InvalidValueError(f"EnvSettings.{name}", value, "be a positive integer")
+            object.__setattr__(self, name, int(value))
         low, high = self._range()
         for name, ok, requirement in (
                 ("control_hz", lambda x: x > 0, "be positive [Hz]"),

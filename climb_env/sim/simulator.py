@@ -89,8 +89,9 @@ class ClimbSim:
     Args:
         terrain: the walls; one static box per ``terrain.boxes``.
         params: the robot (default :class:`HexapodParams`); the URDF is generated from it.
-        time_step: physics substep [s]; 1/240 s works, 1/120 s falls (docs/ARCHITECTURE.md, Simulation).
+        time_step: physics substep [s]; 1/240 s works, 1/120 s slips (docs/ARCHITECTURE.md, Simulation).
         substeps: physics substeps per control step (:meth:`step`).
+        solver_iterations: iterations of PyBullet's contact solver per substep (its default: 50).
         gui: open a PyBullet GUI window instead of a headless DIRECT client (one per process).
 
     The servo gains start at ``params.joint_stiffness`` and ``params.joint_damping``; change them
@@ -98,11 +99,15 @@ class ClimbSim:
     """
 
     def __init__(self, terrain: Terrain, params: HexapodParams | None = None, *,
-                 time_step: float = 1.0 / 240.0, substeps: int = 8, gui: bool = False) -> None:
+                 time_step: float = 1.0 / 240.0, substeps: int = 8, solver_iterations: int = 50,
+                 gui: bool = False) -> None:
         if not (np.isfinite(time_step) and time_step > 0):
             raise InvalidValueError("time_step", time_step, "be a positive number of seconds")
         if int(substeps) != substeps or substeps < 1:
             raise InvalidValueError("substeps", substeps, "be a positive integer")
+        if int(solver_iterations) != solver_iterations or solver_iterations < 1:
+            raise InvalidValueError("solver_iterations", solver_iterations, "be a positive integer")
+        self.solver_iterations = int(solver_iterations)
         self.params = params if params is not None else HexapodParams()
         self.time_step = float(time_step)
         self.substeps = int(substeps)
@@ -127,6 +132,7 @@ class ClimbSim:
     def _build_world(self, terrain: Terrain) -> None:
         c = self._client
         pb.setPhysicsEngineParameter(fixedTimeStep=self.time_step, numSubSteps=0,
+                                     numSolverIterations=self.solver_iterations,
                                      deterministicOverlappingPairs=1, physicsClientId=c)
         pb.setGravity(0.0, 0.0, -self.params.gravity, physicsClientId=c)
         if self.gui:

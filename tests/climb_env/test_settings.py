@@ -33,7 +33,7 @@ def test_a_non_positive_mu_is_the_planners_invalid_input():
 
 
 @pytest.mark.parametrize("field, value", [
-    ("control_hz", 0.0), ("substeps", 2.5), ("normal_force_range", (100.0, 50.0)),
+    ("control_hz", 0.0), ("substeps", 2.5), ("solver_iterations", 0), ("normal_force_range", (100.0, 50.0)),
     ("tangent_force_max", -1.0), ("expert_min_normal_force", 500.0), ("expert_max_normal_force", 10.0),
     ("slip_penalty", float("nan")),
     ("torque_soft_limit", 1.5), ("max_tilt", 4.0), ("max_slip", 0.0), ("foothold_margin", -0.01)])
@@ -74,3 +74,20 @@ def test_the_slip_penalty_scales_the_slip_term_and_nothing_else():
     assert np.any(full[:, 0] < 0)  # the toes moved: the check has something to scale
     np.testing.assert_array_equal(half[:, 0], full[:, 0] / 2)
     np.testing.assert_array_equal(half[:, 1:], full[:, 1:])
+
+
+def test_the_contact_solver_runs_the_iterations_asked_for():
+    import pybullet as pb
+
+    env = gym.make("TwoWallClimb-v0", scenario="parallel", solver_iterations=10)
+    try:
+        sim = env.unwrapped.sim
+        assert pb.getPhysicsEngineParameters(physicsClientId=sim.client_id)["numSolverIterations"] == 10
+    finally:
+        env.close()
+    default = TwoWallClimbEnv("parallel")
+    try:
+        parameters = pb.getPhysicsEngineParameters(physicsClientId=default.sim.client_id)
+        assert parameters["numSolverIterations"] == 50   # PyBullet's own default
+    finally:
+        default.close()
