@@ -20,12 +20,19 @@ time the bare physics calls inside that same step, so "x bare" compares like wit
 contacts, the same robot state. ``expert_action`` (a force-planner solve at the measured stance)
 is timed separately and reported on its own and together with the step.
 
+Part 3, a cheaper configuration against the reference (240 Hz physics, 8 substeps per control
+step, PyBullet's 50 contact-solver iterations, the Python PD loop): two environments, one of each,
+climb the steps scenario with the expert's actions, their ``env.step`` calls timed alternately (so
+a load change hits both alike); the last line is the ratio of the medians.
+
     python bench/env_step.py [--samples 300] [--substeps 8] [--env-steps 1500]
+                             [--fast-substeps 8] [--fast-solver-iterations 10]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -52,7 +59,10 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=300, help="timed control steps per variant")
     parser.add_argument("--substeps", type=int, default=8, help="physics substeps per control step")
-    parser.add_argument("--env-steps", type=int, default=1500, help="timed environment steps (part 2)")
+    parser.add_argument("--env-steps", type=int, default=1500, help="timed environment steps (parts 2, 3)")
+    parser.add_argument("--fast-substeps", type=int, default=8, help="the candidate's substeps (part 3)")
+    parser.add_argument("--fast-solver-iterations", type=int, default=10,
+                        help="the candidate's contact-solver iterations (part 3)")
     args = parser.parse_args()
 
     hexapod = Hexapod()
@@ -121,6 +131,8 @@ def main() -> None:
     print("target: control step <= 1.30 x bare")
     print()
     bench_env(args.env_steps, args.substeps)
+    print()
+    bench_reference(args.env_steps, args.fast_substeps, args.fast_solver_iterations)
 
 
 def bench_env(n_steps: int, substeps: int) -> None:
@@ -170,6 +182,38 @@ def bench_env(n_steps: int, substeps: int) -> None:
     for name, median in rows:
         print(f"{name:44s} {1e3 * median:8.3f} {1 / median:8.0f} {median / bare:7.2f}")
     print("target: env.step <= 1.30 x bare")
+
+
+def bench_reference(n_steps: int, substeps: int, solver_iterations: int) -> None:
+    """Part 3 of the module docstring."""
+    from climb_env import TwoWallClimbEnv
+
+    configs = {"reference (8 substeps, 50 iterations)": dict(substeps=8, solver_iterations=50),
+               f"candidate ({substeps} substeps, {solver_iterations} iterations)":
+                   dict(substeps=substeps, solver_iterations=solver_iterations)}
+    envs = {name: TwoWallClimbEnv("steps", **config) for name, config in configs.items()}
+    times: dict[str, list[float]] = {name: [] for name in envs}
+    try:
+        for env in envs.values():
+            env.reset(seed=0)
+        for _ in range(n_steps):
+            for name, env in envs.items():
+                action = env.expert_action()
+                start = time.perf_counter()
+                _, _, terminated, truncated, _ = env.step(action)
+                times[name].append(time.perf_counter() - start)
+                if terminated or truncated:
+                    env.reset(seed=0)
+    finally:
+        for env in envs.values():
+            env.close()
+    medians = {name: float(np.median(t)) for name, t in times.items()}
+    print(f"TwoWallClimb-v0 'steps', expert actions, {n_steps} steps each, alternating (median per step)")
+    for name, median in medians.items():
+        print(f"{name:44s} {1e3 * median:8.3f} ms {1 / median:8.0f} steps/s")
+    reference, candidate = medians.values()
+    print(f"load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"speed-up over the reference: {reference / candidate:.2f}x")
 
 
 if __name__ == "__main__":
