@@ -150,7 +150,7 @@ class MarginStudy:
         names = self.terrains()
         mus = sorted({p.mu for p in self.points})
         codes = {"not simulated": 0, "climbs": 1, "slips": 2, "falls": 3}
-        grid = np.full((len(names), len(mus)), np.nan)
+        grid = np.zeros((len(names), len(mus)))   # a point never reached was not simulated
         fig, ax = plt.subplots(figsize=(max(8.0, 1.5 + 0.8 * len(mus)), 1.6 + 0.3 * len(names)))
         for p in self.points:
             i, j = names.index(p.terrain), mus.index(p.mu)
@@ -208,14 +208,15 @@ def _planned(task: tuple) -> tuple[str, ClimbPlan]:
 
 
 def _climbed(task: tuple) -> MarginPoint:
-    entry, mu, plan, settings, seed, folder = task
+    entry, mu, plan, settings, seed, cache = task
+    planned_mu = float(np.min(plan.mu))
     path = None
-    if folder is not None:
-        text = json.dumps([plan.to_dict(), mu, settings, seed], sort_keys=True, default=str)
+    if cache is not None:   # keyed by what made the plan (not its timings), the walls, the settings
+        folder, plan_key = cache
+        text = json.dumps([plan_key, planned_mu, mu, settings, seed], sort_keys=True, default=str)
         path = Path(folder) / f"{entry.name}-mu{mu:g}-{hashlib.sha1(text.encode()).hexdigest()[:12]}.json"
         if path.exists():
             return MarginPoint(**json.loads(path.read_text()))
-    planned_mu = float(np.min(plan.mu))
     climb = expert_climb(plan, mu, seed, **settings)  # the body carries the plan's payload
     point = MarginPoint(entry.name, entry.family, entry.holdout, mu, planned_mu, planned_mu <= mu + 1e-12,
                         climb.outcome, climb.reason, climb.min_s_mu, climb.max_slip, climb.steps,
@@ -248,7 +249,6 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
     force = force if force is not None else ForceSettings()
     posture = posture if posture is not None else PostureSettings(solver="bnb", time_limit=120.0)
     settings = dict(settings or {})
-    climb_dir = None if climb_dir is None else str(climb_dir)
     mus = tuple(sorted(float(m) for m in mus))
     backend = backend or Backend(processes=processes)
 
@@ -261,24 +261,25 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
     points, climbs, below = [], [], {}
     for entry in suite:
         plan = plans[entry.name]
+        cache = None if climb_dir is None else (str(climb_dir), _plan_key(entry, posture, force))
         at = {mu: (replan_forces(plan, plan.terrain.with_mu(mu)) if plan.rounds else plan) for mu in mus}
         feasible = [mu for mu in mus if at[mu].found]
         for mu in mus:
             if at[mu].found:
-                climbs.append((entry, mu, at[mu], settings, seed, climb_dir))
+                climbs.append((entry, mu, at[mu], settings, seed, cache))
             elif not feasible or mu > feasible[0]:
                 points.append(MarginPoint(entry.name, entry.family, entry.holdout, mu, math.nan, False,
                                           "not simulated", at[mu].reason[:300], math.nan, math.nan,
                                           0, 0.0))
         if feasible:   # the plan at mu_min on slipperier walls, from the grid's next lower mu down
             below[entry.name] = (entry, at[feasible[0]], sorted((m for m in mus if m < feasible[0]),
-                                                                reverse=True))
+                                                                reverse=True), cache)
     bar = tqdm(total=len(climbs) + sum(len(b[2]) for b in below.values()), desc="climbing",
                disable=not progress)
     # waves: the feasible climbs and each terrain's first point below mu_min, then the next lower
     # point of every terrain whose last one climbed, until each has failed or the grid is done
-    wave = climbs + [(entry, walls[0], lowest, settings, seed, climb_dir)
-                     for entry, lowest, walls in below.values() if walls]
+    wave = climbs + [(entry, walls[0], lowest, settings, seed, cache)
+                     for entry, lowest, walls, cache in below.values() if walls]
     while wave:
         done = []
         for point in run(_climbed, wave):
@@ -289,10 +290,10 @@ def margin_study(suite: Sequence[SuiteTerrain], mus: Sequence[float] = MUS,
         for p in done:
             if p.feasible or p.outcome != "climbs":
                 continue
-            entry, lowest, walls = below[p.terrain]
+            entry, lowest, walls, cache = below[p.terrain]
             lower = [m for m in walls if m < p.mu]
             if lower:
-                wave.append((entry, lower[0], lowest, settings, seed, climb_dir))
+                wave.append((entry, lower[0], lowest, settings, seed, cache))
     bar.close()
     order = {entry.name: k for k, entry in enumerate(suite)}
     points.sort(key=lambda p: (order[p.terrain], p.mu))

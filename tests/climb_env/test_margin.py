@@ -10,7 +10,7 @@ from planner import SuiteTerrain, scenarios
 def test_the_margin_study_climbs_every_feasible_plan_and_probes_below_mu_min(tmp_path):
     entry = SuiteTerrain("short", "parallel", scenarios.parallel(climb=0.1), rounds=1)
     study = margin_study([entry], mus=(0.3, 0.5, 1.0), processes=1, plan_dir=tmp_path / "plans",
-                         progress=False)
+                         climb_dir=tmp_path / "climbs", progress=False)
     by_mu = {p.mu: p for p in study.points}
     assert by_mu[1.0].feasible and by_mu[1.0].outcome == "climbs"
     assert by_mu[0.5].feasible and by_mu[0.5].outcome == "climbs" and by_mu[0.5].min_s_mu >= 1.3
@@ -26,6 +26,11 @@ def test_the_margin_study_climbs_every_feasible_plan_and_probes_below_mu_min(tmp
     assert study.plot(tmp_path / "margin.png").stat().st_size > 1000
     assert list((tmp_path / "plans").glob("short-*.json"))   # the postures are cached
     assert all(math.isfinite(p.seconds) for p in study.points)
+    # a study cut off resumes: the same study again reads every climb back (its wall time too)
+    again = margin_study([entry], mus=(0.3, 0.5, 1.0), processes=1, plan_dir=tmp_path / "plans",
+                         climb_dir=tmp_path / "climbs", progress=False)
+    assert again.points == study.points
+    assert len(list((tmp_path / "climbs").glob("short-*.json"))) == len(study.points)
 
 
 def test_the_margin_command_has_help(capsys):
