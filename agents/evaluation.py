@@ -229,8 +229,7 @@ def evaluate(agent: Agent, scenario: str | None = None, episodes: int = 5, seed:
     label = f"{name}{' + filter' if filter else ''}"
     tasks = [(agent, config, seed + i) for i in range(episodes)]
     episodes_run = map(_episode, tasks) if backend is None else parallel_map(_episode, tasks, backend)
-    metrics = list(tqdm(episodes_run, total=episodes, desc=label, disable=not progress, leave=False))
-    metrics = tuple(metrics)
+    metrics = tuple(tqdm(episodes_run, total=episodes, desc=label, disable=not progress, leave=False))
     result = EvaluationResult(metrics, summarize(name, config.scenario, config.safety_filter, metrics))
     if run_dir is not None:
         write_report([result], run_dir)

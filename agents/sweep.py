@@ -4,9 +4,10 @@
 the grid's values (``{"seed": [0, 1, 2], "learning_rate": [3e-4, 1e-3], "env.safety_filter": [False,
 True]}``: keys are ``RLConfig`` fields, or ``env.`` and an :class:`~agents.envs.EnvConfig` field),
 each trial in its own folder under ``base.run_dir``, and sums up what each trial's training did
-(falls, successes, steps with cost). Trials run over local processes or, with ``backend="ray"``,
-as a Ray Tune experiment (one trial per grid point, ``n_envs`` CPUs each, on a local Ray or a
-cluster), the same trainings either way.
+(falls, successes, steps with cost). Trials run over local processes (one after the other when each
+uses several environments, ``n_envs > 1``, already in processes of their own) or, with
+``backend="ray"``, as a Ray Tune experiment (one trial per grid point, ``n_envs`` CPUs each, on a
+local Ray or a cluster), the same trainings either way.
 """
 
 from __future__ import annotations
@@ -66,6 +67,8 @@ def sweep(base: RLConfig, grid: Mapping[str, Sequence], backend: Backend | None 
     backend = backend or Backend()
     if backend.name == "ray":
         rows = _tune(trials, base, backend)
+    elif base.n_envs > 1:   # a pool's workers are daemons, which cannot start a SubprocVecEnv's processes
+        rows = [_trial(trial) for trial in trials]
     else:
         rows = list(parallel_map(_trial, trials, backend))
     folder = Path(base.run_dir)

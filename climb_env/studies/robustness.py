@@ -11,8 +11,8 @@ margin should carry.
   1.8 on the nominal scenario, each seed a different stream of proposals: whatever a policy
   proposes, does the robot stay on the walls?
 
-``python -m climb_env robustness`` runs it over local processes or Ray with a progress bar and writes a table
-(per scenario and agent) and every episode as JSON.
+``python -m climb_env robustness`` runs it over local processes or Ray with a progress bar and
+writes a table (per scenario and agent) and every episode as JSON.
 """
 
 from __future__ import annotations
