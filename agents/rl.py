@@ -14,6 +14,7 @@ from pathlib import Path
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from tqdm.auto import tqdm
 
 from agents.agent import algorithm_of
 from agents.envs import EnvConfig, make_vec_env
@@ -123,6 +124,25 @@ class TrainResult:
     safety: dict
 
 
+class ProgressBar(BaseCallback):
+    """A tqdm bar over the environment steps (SB3's own needs ``rich``, which we do not install)."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total = total
+        self.bar = None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.total, desc="training", unit="step")
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+
+
 def _new_model(config: RLConfig, env, tensorboard_log: str) -> BaseAlgorithm:
     policy_kwargs = {"net_arch": list(config.net_arch)}
     common = {"seed": config.seed, "device": "cpu", "verbose": 0, "tensorboard_log": tensorboard_log,
@@ -154,12 +174,14 @@ def train_rl(config: RLConfig) -> TrainResult:
             model = _new_model(config, env, tensorboard_log)
         monitor = SafetyMonitor()
         callbacks: list[BaseCallback] = [monitor]
+        if config.progress_bar:
+            callbacks.append(ProgressBar(config.total_timesteps))
         if config.checkpoint_every > 0:
             callbacks.append(CheckpointCallback(max(config.checkpoint_every // config.n_envs, 1),
                                                 str(run_dir / "checkpoints"), name_prefix=config.algorithm))
         name = config.algorithm + ("_filter" if config.env.safety_filter else "")
         model.learn(config.total_timesteps, callback=CallbackList(callbacks), tb_log_name=name,
-                    progress_bar=config.progress_bar)
+                    progress_bar=False)
         model_path = run_dir / "model.zip"
         model.save(model_path)
         safety = monitor.report()

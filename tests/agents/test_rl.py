@@ -67,3 +67,11 @@ def test_training_inside_the_filter_falls_far_less_often(tmp_path, short):
         falls[on] = safety["falls"] / safety["steps"]
     assert falls[False] > 0.1  # an untrained policy slips a toe within a few steps
     assert falls[True] < 0.1 * falls[False]
+
+
+def test_the_progress_bar_counts_every_environment_step_without_rich(tmp_path, short, capsys):
+    config = RLConfig(env=short.replace(max_episode_steps=50), total_timesteps=64, n_steps=32, batch_size=32,
+                      checkpoint_every=0, run_dir=str(tmp_path), progress_bar=True, net_arch=(16,))
+    result = train_rl(config)   # SB3's own bar would raise ImportError: rich is not a dependency
+    assert result.safety["steps"] == 64
+    assert "64/64" in capsys.readouterr().err
