@@ -23,6 +23,8 @@ from agents.rl import RLConfig, train_rl
 from planner import Backend, parallel_map, start_ray
 
 _RL_FIELDS = {f.name for f in fields(RLConfig)} - {"env", "run_dir"}
+ROW = ("trial", "steps", "episodes", "falls", "successes", "cost_steps", "model_path")
+"""What a sweep reports of each trial, on every backend."""
 _ENV_FIELDS = {f.name for f in fields(EnvConfig)}
 
 
@@ -51,7 +53,8 @@ def trial_configs(base: RLConfig, grid: Mapping[str, Sequence]) -> list[tuple[st
 def _trial(task: tuple[str, RLConfig]) -> dict:
     name, config = task
     result = train_rl(config)
-    return {"trial": name, **result.safety, "model_path": str(result.model_path)}
+    row = {"trial": name, **result.safety, "model_path": str(result.model_path)}
+    return {key: row[key] for key in ROW}
 
 
 def _tune_trial(params: dict, trials: list) -> None:   # a Ray Tune function trainable
@@ -90,8 +93,7 @@ def _tune(trials: list, base: RLConfig, backend: Backend) -> list[dict]:
     errors = [r.error for r in results if r.error is not None]
     if errors:
         raise RuntimeError(f"{len(errors)} of {len(trials)} sweep trials failed; the first: {errors[0]}")
-    rows = {r.config["trial"]: {k: r.metrics[k] for k in ("trial", "steps", "episodes", "falls", "successes",
-                                                           "cost_steps", "model_path")} for r in results}
+    rows = {r.config["trial"]: {key: r.metrics[key] for key in ROW} for r in results}
     return [rows[i] for i in range(len(trials))]
 
 

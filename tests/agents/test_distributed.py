@@ -31,8 +31,8 @@ def test_a_sweep_trains_every_grid_point_the_same_on_ray_tune_as_locally(tmp_pat
     on_ray = sweep(RLConfig(**{**vars(base), "run_dir": str(tmp_path / "ray")}), grid, Backend("ray"))
     assert [r["trial"] for r in on_ray] == ["seed=0", "seed=1"]
     for a, b in zip(local, on_ray):
-        assert {k: a[k] for k in ("trial", "steps", "episodes", "falls", "cost_steps")} == \
-            {k: b[k] for k in ("trial", "steps", "episodes", "falls", "cost_steps")}
+        del a["model_path"], b["model_path"]   # each in its own folder
+        assert a == b
         assert a["steps"] == 128
     assert (tmp_path / "ray" / "seed=1" / "model.zip").exists()
     assert "seed=1" in (tmp_path / "ray" / "sweep.md").read_text()
