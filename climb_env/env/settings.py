@@ -128,6 +128,13 @@ class EnvSettings:
     path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
     push and the legs' restoring forces squeeze unevenly."""
 
+    force_tracking_gain: float = 0.0
+    """Closed-loop force tracking (:class:`climb_env.gait.ForceTracking`): the fraction of each toe's
+    force error (commanded minus measured) added per step to a correction of its next command; 0
+    leaves the stiffness model's open loop."""
+    force_tracking_limit: float = 40.0
+    """Largest correction force tracking adds to a toe's command [N]."""
+
     expert_knowledge: str = "nominal"
     """What the expert and the safety filter know of a randomised episode: ``"nominal"`` (the walls'
     mu the environment was made with, the plan's payload: what a robot without friction or mass
@@ -217,6 +224,8 @@ class EnvSettings:
                 ("foothold_margin", lambda x: x >= 0, "be non-negative [m]"),
                 ("tangent_force_max", lambda x: x > 0, "be positive [N]"),
                 ("residual_scale", lambda x: x > 0, "be positive [N]"),
+                ("force_tracking_gain", lambda x: 0 <= x <= 1, "be a fraction per step in [0, 1]"),
+                ("force_tracking_limit", lambda x: x >= 0, "be non-negative [N]"),
                 ("internal_scale", lambda x: x > 0, "be positive [N]"),
                 ("expert_min_normal_force", lambda x: 0 <= x <= high,
                  f"be in [0, normal_force_range[1] = {high}] [N]"),

@@ -69,13 +69,14 @@ from climb_env.env.rewards import (
 from climb_env.env.settings import EnvSettings
 from climb_env.env.slip import SlipTracker
 from climb_env.errors import InvalidValueError
-from climb_env.gait import PHASES, Command, GaitController, MeasuredFootholds, executed_plan
+from climb_env.gait import PHASES, Command, ForceTracking, GaitController, MeasuredFootholds, executed_plan
 from climb_env.plan_store import make_plan, shipped_plan
 from climb_env.sim import NO_DISPLAY, ClimbSim, Readout, display_available
 from planner import (
     N_LEGS,
     ClimbPlan,
     ForcePlanner,
+    ForceProjector,
     Hexapod,
     Stance,
     StanceMatrices,
@@ -135,6 +136,7 @@ class TwoWallClimbEnv(gym.Env):
         """The expert: the plan's force planner within the action's box, first with every stance
         toe's normal force between ``expert_min_normal_force`` and ``expert_max_normal_force``, then
         (where that is infeasible) as the plan."""
+        self._continuity = ForceProjector(self.hexapod)  # the expert's fallback: see _expert_forces
         self.sim = ClimbSim(self.terrain, plan.params,
                             time_step=1.0 / (settings.control_hz * settings.substeps),
                             substeps=settings.substeps, solver_iterations=settings.solver_iterations,
@@ -165,6 +167,7 @@ class TwoWallClimbEnv(gym.Env):
         self._progress = 0.0                 # along the planned COM path, 0..1
         self._slip = SlipTracker()
         self._footholds = MeasuredFootholds(settings.slip_load)
+        self._tracking = ForceTracking(settings.force_tracking_gain, settings.force_tracking_limit)
 
     @staticmethod
     def _plan(scenario, plan: ClimbPlan | None, rounds: int | None) -> ClimbPlan:
@@ -252,6 +255,7 @@ class TwoWallClimbEnv(gym.Env):
         toes = self.sim.toe_positions()
         self._slip.reset(toes.ravel().tolist())
         self._footholds.reset(toes)
+        self._tracking.reset()
         self._read()
         self._progress = self._path.progress(self._readout.body.position, self._segment())
         return self._observation(), self._info(0.0)
@@ -366,8 +370,9 @@ class TwoWallClimbEnv(gym.Env):
         the body against them (≈ 25 N at 10 deg), the body drifts along y during the preload and
         the stance toes slide at the next push.
 
-        When the planner finds none there (or the state is not a valid stance), the plan's forces
-        of the current instant.
+        Where the planner finds none within ``expert_min_normal_force`` and
+        ``expert_max_normal_force``, the safe forces nearest to those commanded now; where no forces
+        are safe (or the state is not a valid stance), the plan's forces of the current instant.
         """
         self._require_reset()
         return self.forces_to_action(self._expert_world_forces())
@@ -378,7 +383,7 @@ class TwoWallClimbEnv(gym.Env):
         if step == self._step:
             return forces
         try:
-            forces = self._expert_forces(self.measured_stance())
+            forces = self._expert_forces(self.measured_stance(), self.controller.last_forces)
         except ValueError:  # a non-finite measurement: the episode is ending anyway
             forces = None
         if forces is None:
@@ -386,9 +391,26 @@ class TwoWallClimbEnv(gym.Env):
         self._expert_cache = (self._step, forces)
         return forces
 
-    def _expert_forces(self, stance: Stance) -> np.ndarray | None:
-        """The first of :attr:`expert_planners` to find forces at ``stance``: its forces, or None."""
-        for planner in self.expert_planners:
+    def _expert_forces(self, stance: Stance, reference: np.ndarray | None = None) -> np.ndarray | None:
+        """The expert's forces at ``stance`` (6, 3) [N, world frame], or None where none are safe.
+
+        The first of :attr:`expert_planners` finds them; where it cannot and the forces commanded
+        now are known (``reference``), the safe forces nearest to those (the plan's S_mu, S_tau, f_min
+        and the action's box: the last planner's feasible set), else the last planner's optimum.
+        Switching straight to another optimum moves a toe's force by up to 70 N in one step (the
+        obstacle climb under randomisation): a neighbour unloads, lifts off and slides.
+        """
+        first, *others = self.expert_planners
+        result = first.solve(stance)
+        if result.found:
+            return result.forces
+        if reference is not None:
+            safe = others[-1].settings if others else first.settings
+            nearest = self._continuity.project(stance, reference, safe.s_mu, safe.min_s_tau,
+                                               safe.min_normal_force, safe.max_normal_force,
+                                               safe.max_tangent_force)
+            return nearest.forces if nearest.feasible else None
+        for planner in others:
             result = planner.solve(stance)
             if result.found:
                 return result.forces
@@ -409,7 +431,7 @@ class TwoWallClimbEnv(gym.Env):
         footholds = self._footholds.positions if self.settings.measured_footholds else None
         try:
             targets = self.controller.joint_targets(step, forces, self._readout.body.position - command.com,
-                                                    footholds)
+                                                    footholds, self._tracking.correction)
         except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach
             self._command = command
             return self._ended(f"kinematics: no servo targets at step {step}: {err}")
@@ -423,6 +445,8 @@ class TwoWallClimbEnv(gym.Env):
             return self._ended("physics: the simulator returned a non-finite state")
         self._footholds.update(command.swing_leg, command.phase, command.in_stance,
                                self._readout.toe_positions, self._normal)
+        self._tracking.update(self.controller.last_forces, self._readout.contacts.forces,
+                              command.in_stance & before.in_stance & self._readout.contacts.in_contact)
         loaded = loaded_legs(command.in_stance.tolist(), self._normal, self.settings.slip_load)
         moved, slip = self._slip.hold(loaded, before.in_stance.tolist())
         reward, reward_info = self._get_rew(values, moved)

@@ -3,6 +3,7 @@ footholds as executed."""
 
 from climb_env.gait.controller import PHASES, SWING_PHASES, Command, GaitController, GaitTiming, Segment
 from climb_env.gait.footholds import FOOTHOLD_MARGIN, MeasuredFootholds, executed_plan
+from climb_env.gait.tracking import ForceTracking
 
-__all__ = ["FOOTHOLD_MARGIN", "PHASES", "SWING_PHASES", "Command", "GaitController", "GaitTiming",
-           "MeasuredFootholds", "Segment", "executed_plan"]
+__all__ = ["FOOTHOLD_MARGIN", "PHASES", "SWING_PHASES", "Command", "ForceTracking", "GaitController",
+           "GaitTiming", "MeasuredFootholds", "Segment", "executed_plan"]

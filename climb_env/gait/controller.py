@@ -287,7 +287,8 @@ class GaitController:
             return above_end + s * (end - above_end)
         return end  # preload
 
-    def joint_targets(self, step: int, forces, body_error=None, footholds=None) -> np.ndarray:
+    def joint_targets(self, step: int, forces, body_error=None, footholds=None,
+                      correction=None) -> np.ndarray:
         """Servo targets at ``step`` realising ``forces`` (6, 3) [N, wall on toe, world frame] at the
         stance legs (a lifted leg's row is ignored: it exerts none). During ``unload`` and
         ``preload`` the commanded forces blend from those of the phase's first step to ``forces``
@@ -301,7 +302,12 @@ class GaitController:
         ``footholds`` (6, 3) [m, world frame], where each toe on the wall stands as measured (NaN
         rows: not known, the plan's), replaces the planned toes of the legs on the wall: the
         stance legs, and the swing leg while it unloads and once it has touched down in its
-        preload. Returns (6, 3) [rad]."""
+        preload.
+
+        ``correction`` (6, 3) [N, world frame], a force tracker's (:mod:`climb_env.gait.tracking`), is
+        added to the blended forces of the stance legs for the servos only: :attr:`last_forces` stays
+        what was asked for, the reference the tracker compares the measured forces with.
+        Returns (6, 3) [rad]."""
         command = self.command(step)
         forces = np.where(command.in_stance[:, None], np.asarray(forces, dtype=float), 0.0)  # a new array
         if command.phase in ("unload", "preload"):
@@ -311,6 +317,8 @@ class GaitController:
             s = _smooth(command.phase_fraction)
             forces = self._blend_from + s * (forces - self._blend_from)
         self._last_forces = forces
+        if correction is not None:
+            forces = forces + np.where(command.in_stance[:, None], correction, 0.0)
         targets = self.targets_for(step, forces, self._standing_toes(command, footholds))
         if body_error is not None and command.swing_leg >= 0 and command.phase != "unload":
             # Off the wall the toe follows its path in the world; once on it (preload), the
