@@ -2,9 +2,10 @@
 
 ``climb_env/plans/<scenario>.json`` holds the :class:`~planner.ClimbPlan` of each built-in
 scenario of :mod:`planner.scenarios` with its default arguments, made by
-``python -m climb_env make-plans`` (the posture MICP takes 10-60 s per scenario with SCIP, so the
-environment loads them instead of planning when it is made). ``tests/climb_env/test_plan_store.py``
-checks that they still match the planner.
+``python -m climb_env make-plans`` (the posture MICP takes up to a few seconds per scenario with the
+branch-and-bound, up to 90 s with SCIP, so the environment loads them instead of planning when it
+is made). Each plan keeps the settings that made it (the shipped ones were made with SCIP);
+``tests/climb_env/test_plan_store.py`` checks that they still match the planner.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ def plan_path(name: str) -> Path:
 
 def make_plan(terrain: Terrain, rounds: int | None = None, hexapod: Hexapod | None = None,
               time_limit: float = POSTURE_TIME_LIMIT) -> ClimbPlan:
-    """Plan a climb on ``terrain`` with the planner's defaults (posture MICP by SCIP, then forces)."""
+    """Plan a climb on ``terrain`` with the planner's defaults (posture MICP by the branch-and-bound,
+    then forces)."""
     hexapod = hexapod if hexapod is not None else Hexapod()
     rounds = rounds if rounds is not None else rounds_to_goal(terrain)
     return plan_climb(terrain, rounds, hexapod=hexapod, posture=PostureSettings(time_limit=time_limit))

@@ -116,10 +116,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="number of postures M to plan (default: the scenario's "
                              "planner.scenarios.ROUNDS, 6 for a terrain file)")
     p_plan.add_argument("--method", choices=METHODS, default="micp", help="posture planner method")
-    p_plan.add_argument("--solver", choices=SOLVERS, default="scip",
-                        help="MICP solver (gurobi only with a full licence)")
+    p_plan.add_argument("--solver", choices=SOLVERS, default="bnb",
+                        help="MICP solver: the own branch-and-bound (default), SCIP (the reference), "
+                             "gurobi (only with a full licence)")
     p_plan.add_argument("--time-limit", type=float, default=300.0,
-                        help="posture solver time limit [s] (SCIP needs ~90 s on obstacle's 12 rounds)")
+                        help="posture solver time limit [s] (obstacle's 12 rounds: ~2 s with bnb, "
+                             "~90 s with SCIP)")
     p_plan.add_argument("--mu", type=float, help="override the terrain's friction coefficient")
     p_plan.add_argument("--s-mu", type=float, default=DEFAULT_S_MU, help="friction safety factor S_mu")
     p_plan.add_argument("--normal-weight", type=float, default=0.1, help="force planner weight (w m g)")

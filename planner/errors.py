@@ -51,6 +51,6 @@ def checked_array(value, shape: tuple[int, ...], name: str, copy: bool = False) 
     array = np.array(value, dtype=float) if copy else np.asarray(value, dtype=float)
     if array.ndim != len(shape) or any(s not in (-1, a) for s, a in zip(shape, array.shape)):
         raise InvalidInputError(f"{name} must have shape {shape} (-1: any), got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():  # the method: np.all's dispatch costs twice the check here
         raise InvalidInputError(f"{name} contains NaN or inf: {array.tolist()}")
     return array

@@ -100,7 +100,7 @@ class TwoWallClimbEnv(gym.Env):
 
     Args:
         scenario: a built-in scenario name of :mod:`planner.scenarios` (its shipped plan is used)
-            or a :class:`~planner.Terrain` (planned now, 10-60 s).
+            or a :class:`~planner.Terrain` (planned now: seconds with the default branch-and-bound).
         plan: an explicit plan to execute (its terrain is simulated); overrides ``scenario``.
         rounds: rounds to plan for a custom terrain (default: the fewest the step bounds allow).
         render_mode: None, ``"rgb_array"`` or ``"human"`` (a PyBullet GUI window).

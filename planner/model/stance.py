@@ -27,7 +27,7 @@ def contact_frames(normals: np.ndarray) -> np.ndarray:
     t1[:, 0], t1[:, 1] = -n[:, 1], n[:, 0]
     norm = np.sqrt(t1[:, 0] ** 2 + t1[:, 1] ** 2)
     flat = norm < 1e-9  # a horizontal wall has no "along the wall": use x instead (x cross n)
-    if np.any(flat):
+    if flat.any():
         t1[flat] = np.stack([np.zeros(flat.sum()), -n[flat, 2], n[flat, 1]], axis=1)
         norm[flat] = np.linalg.norm(t1[flat], axis=1)
     t1 /= norm[:, None]
@@ -72,7 +72,7 @@ class Stance:
         set_(self, "toes", checked_array(self.toes, (N_LEGS, 3), "Stance.toes", copy=True))
         normals = checked_array(self.normals, (N_LEGS, 3), "Stance.normals", copy=True)
         lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-        if np.any(lengths < 1e-9):
+        if (lengths < 1e-9).any():
             raise InvalidInputError("Stance.normals has a zero row: give each toe its wall's normal")
         set_(self, "normals", normals / lengths[:, None])
         set_(self, "joint_angles",
@@ -81,22 +81,23 @@ class Stance:
         if mask.shape != (N_LEGS,):
             raise InvalidInputError(f"Stance.in_stance must have shape (6,), got {mask.shape}")
         mask = mask.astype(bool)
-        if mask.sum() < 3:
+        legs = int(mask.sum())
+        if legs < 3:
             raise InvalidInputError(
-                f"Stance.in_stance has {mask.sum()} legs in stance; the robot needs at least 3 to brace")
+                f"Stance.in_stance has {legs} legs in stance; the robot needs at least 3 to brace")
         set_(self, "in_stance", mask)
         mu = np.asarray(self.mu, dtype=float)
         if mu.shape not in ((), (N_LEGS,)):
             raise InvalidInputError(f"Stance.mu must be a scalar or have shape (6,), got {mu.shape}")
         mu = np.full(N_LEGS, float(mu)) if mu.shape == () else mu.copy()
-        if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
+        if not (np.isfinite(mu).all() and (mu > 0).all()):
             raise InvalidInputError(f"Stance.mu must be positive (a friction coefficient), got {mu}; "
                                     "a wall without friction cannot hold the robot")
         set_(self, "mu", mu)
         set_(self, "com", checked_array(self.com, (3,), "Stance.com", copy=True))
         rotation = checked_array(self.rotation_body_to_world, (3, 3), "Stance.rotation_body_to_world",
                                  copy=True)
-        if np.max(np.abs(rotation @ rotation.T - _EYE3)) > 1e-6:
+        if np.abs(rotation @ rotation.T - _EYE3).max() > 1e-6:
             raise InvalidInputError("Stance.rotation_body_to_world is not a rotation matrix")
         set_(self, "rotation_body_to_world", rotation)
         if not np.isfinite(self.payload) or self.payload < 0:

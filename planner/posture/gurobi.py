@@ -21,7 +21,7 @@ def solve_gurobi(form: Formulation, rel_gap: float, time_limit: float, warm_star
         import gurobipy as gp
     except ImportError as err:
         raise SolverUnavailableError("solver='gurobi' needs gurobipy and a full Gurobi licence; "
-                                     "use solver='scip' (default) or solver='bnb'") from err
+                                     "use solver='bnb' (default) or solver='scip'") from err
     try:
         env = gp.Env(params={"OutputFlag": 0})
         model = gp.Model("posture", env=env)
@@ -53,7 +53,7 @@ def solve_gurobi(form: Formulation, rel_gap: float, time_limit: float, warm_star
         model.optimize()
     except gp.GurobiError as err:
         raise SolverUnavailableError(f"Gurobi could not solve the posture MICP ({err}); a size-limited "
-                                     "licence cannot hold it. Use solver='scip' or 'bnb'") from err
+                                     "licence cannot hold it. Use solver='bnb' or 'scip'") from err
     if model.SolCount == 0:
         if model.Status == gp.GRB.INFEASIBLE:
             return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "gurobi", start)

@@ -3,8 +3,17 @@
 import numpy as np
 import pytest
 
-from climb_env.plan_store import make_plan, plan_path, shipped_plan
-from planner import ClimbPlan, ForcePlanner, Hexapod, HexapodParams, gait_instants, rounds_to_goal, scenarios
+from climb_env.plan_store import plan_path, shipped_plan
+from planner import (
+    ClimbPlan,
+    ForcePlanner,
+    Hexapod,
+    HexapodParams,
+    PosturePlanner,
+    gait_instants,
+    rounds_to_goal,
+    scenarios,
+)
 
 
 @pytest.mark.parametrize("name", sorted(scenarios.BUILT_IN))
@@ -48,8 +57,9 @@ def test_the_posture_planner_still_makes_the_shipped_postures(name):
     """Planning the scenario again gives the shipped postures (the force-stage test above cannot
     see a posture-planner change: the shipped plans were once stale by 3 mm on steps and 17 cm on
     obstacle). Fails after a planner change: run ``python -m climb_env make-plans``."""
-    shipped = shipped_plan(name)
-    again = make_plan(scenarios.by_name(name), scenarios.ROUNDS[name])
+    shipped = shipped_plan(name)  # re-planned with the settings it keeps (its solver among them)
+    again = PosturePlanner(shipped.params, shipped.posture_settings).plan(scenarios.by_name(name),
+                                                                          scenarios.ROUNDS[name])
     assert again.regions == shipped.regions
     np.testing.assert_allclose(again.com, shipped.com, atol=1e-4)
     np.testing.assert_allclose(again.toes, shipped.toes, atol=1e-4)

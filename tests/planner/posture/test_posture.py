@@ -17,6 +17,7 @@ from planner import (
     nearest_footholds,
     rotation_matrix,
     scenarios,
+    terrain_suite,
 )
 from planner.posture.hulls import hull_3d, region_hull
 
@@ -223,6 +224,28 @@ def test_the_branch_and_bound_reaches_the_scip_optimum(name):
     # both proven within 1e-4 of their own bound; SCIP's tolerances (1e-6 on the cones) allow it a
     # slightly different cost, so compare at a little more than the gap
     assert bnb.cost == pytest.approx(scip.cost, rel=2e-4)
+
+
+def _suite_optima_agree(names) -> None:
+    """Both backends prove an optimum within rel_gap = 1e-4 of the true one, from above: their costs
+    are then within 1e-4 of each other."""
+    for entry in terrain_suite(seed=0):
+        if names is not None and entry.name not in names:
+            continue
+        bnb = PosturePlanner().plan(entry.terrain, entry.rounds)  # the default backend
+        scip = planner_with(solver="scip", time_limit=600).plan(entry.terrain, entry.rounds)
+        assert bnb.solver == "bnb"
+        assert bnb.status == scip.status == Status.OPTIMAL, entry.name
+        assert abs(bnb.cost - scip.cost) <= 1e-4 * scip.cost, (entry.name, bnb.cost, scip.cost)
+
+
+def test_the_default_branch_and_bound_reaches_the_scip_optimum_on_a_sample_of_the_suite():
+    _suite_optima_agree({"gap-1", "angled-3", "band-5", "payload-2"})
+
+
+@pytest.mark.slow
+def test_the_default_branch_and_bound_reaches_the_scip_optimum_on_the_whole_suite():
+    _suite_optima_agree(None)
 
 
 @pytest.mark.slow
