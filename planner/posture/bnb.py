@@ -421,8 +421,9 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     if best[1] is None:
         if status == "time_limit":
             return not_found_plan(form, Status.TIME_LIMIT, "the branch-and-bound found no plan within "
-                                  "time_limit", "micp", "bnb", start)
-        return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start)
+                                  "time_limit", "micp", "bnb", start, solver.solves)
+        return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start,
+                              solver.solves)
     if status == "optimal" and not pruned_by_bound:   # every node explored
         lower_bound = best[0]
     gap = max(best[0] - lower_bound, 0.0) / max(abs(best[0]), 1e-12)
@@ -430,4 +431,4 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     return found_plan(form, best[1], best[2], status=Status.OPTIMAL if proven else Status.FEASIBLE,
                       reason="" if proven else f"stopped ({status}) at relative gap {gap:.2e}",
                       method="micp", solver="bnb", gap=gap, start=start,
-                      time_to_first=time_to_within(history, best[0]))
+                      time_to_first=time_to_within(history, best[0]), nodes=solver.solves)

@@ -68,4 +68,4 @@ def solve_gurobi(form: Formulation, rel_gap: float, time_limit: float, warm_star
     proven = model.Status == gp.GRB.OPTIMAL
     return found_plan(form, values, choice, status=Status.OPTIMAL if proven else Status.FEASIBLE,
                      reason="" if proven else f"Gurobi stopped at gap {gap:.2e}", method="micp",
-                     solver="gurobi", gap=gap, start=start)
+                     solver="gurobi", gap=gap, start=start, nodes=int(model.NodeCount))

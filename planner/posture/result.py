@@ -36,6 +36,8 @@ class PosturePlan:
         goal_toes: the goal stance q_g, shape (6, 3) [m].
         time_to_first: time at which the solver held its first plan within 1 % of the returned
             cost [s].
+        nodes: the search's size: relaxations the branch-and-bound solved, nodes SCIP or Gurobi
+            processed (0 for the NLP).
     """
 
     found: bool
@@ -55,6 +57,7 @@ class PosturePlan:
     regions: tuple[tuple[str, ...], ...]
     goal_toes: np.ndarray
     time_to_first: float = float("nan")
+    nodes: int = 0
 
     @property
     def rounds(self) -> int:
@@ -68,8 +71,8 @@ class PosturePlan:
         return float(np.max(np.linalg.norm(self.toes[-1] - self.goal_toes, axis=1)))
 
 
-def not_found_plan(form: Formulation, status: Status, reason: str, method: str, solver: str, start: float
-                   ) -> PosturePlan:
+def not_found_plan(form: Formulation, status: Status, reason: str, method: str, solver: str, start: float,
+                   nodes: int = 0) -> PosturePlan:
     """A not-found :class:`PosturePlan` carrying ``status`` and ``reason``; ``start`` is the
     ``time.perf_counter()`` of the call."""
     m = form.rounds
@@ -78,12 +81,12 @@ def not_found_plan(form: Formulation, status: Status, reason: str, method: str, 
         gap=float("inf"), solve_time=time.perf_counter() - start, n_continuous=form.n,
         n_binary=form.n_binary, n_constraints=form.n_constraints,
         com=np.full((m + 1, 3), np.nan), rpy=np.full((m + 1, 3), np.nan),
-        toes=np.full((m + 1, N_LEGS, 3), np.nan), regions=(), goal_toes=form.goal_toes)
+        toes=np.full((m + 1, N_LEGS, 3), np.nan), regions=(), goal_toes=form.goal_toes, nodes=nodes)
 
 
 def found_plan(form: Formulation, x: np.ndarray, choice: dict[tuple[int, int], int], *, status: Status,
                reason: str, method: str, solver: str, gap: float, start: float,
-               time_to_first: float = float("nan")) -> PosturePlan:
+               time_to_first: float = float("nan"), nodes: int = 0) -> PosturePlan:
     """A found :class:`PosturePlan` from a solution vector and region choice {(round, leg): r}."""
     com, rpy, toes = form.postures(x)
     names = [form.start_regions] + [
@@ -92,7 +95,7 @@ def found_plan(form: Formulation, x: np.ndarray, choice: dict[tuple[int, int], i
         found=True, status=Status(status), reason=reason, method=method, solver=solver, cost=form.cost_of(x),
         gap=gap, solve_time=time.perf_counter() - start, n_continuous=form.n, n_binary=form.n_binary,
         n_constraints=form.n_constraints, com=com, rpy=rpy, toes=toes, regions=tuple(names),
-        goal_toes=form.goal_toes, time_to_first=time_to_first)
+        goal_toes=form.goal_toes, time_to_first=time_to_first, nodes=nodes)
 
 
 def region_choice_from_names(form: Formulation, assignment) -> dict[tuple[int, int], int]:

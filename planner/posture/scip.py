@@ -103,7 +103,7 @@ def solve_scip(form: Formulation, rel_gap: float, time_limit: float, warm_start:
     return found_plan(form, values, choice, status=Status.OPTIMAL if proven else Status.FEASIBLE,
                      reason="" if proven else f"SCIP stopped ({status}) at relative gap {gap:.2e}",
                      method="micp", solver="scip", gap=gap, start=start,
-                     time_to_first=time_to_within(history, cost))
+                     time_to_first=time_to_within(history, cost), nodes=int(model.getNNodes()))
 
 
 def _add_rows(model, quicksum, x, matrix: sp.csr_matrix, rhs: np.ndarray) -> None:

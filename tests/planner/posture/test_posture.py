@@ -379,3 +379,14 @@ def test_the_obstacle_plan_keeps_every_leg_off_the_obstacle():
         angles = np.linspace(0, 2 * np.pi, 24)
         rim = params.hip_radius * np.stack([np.cos(angles), np.sin(angles), np.zeros(24)], axis=1)
         assert outside(instant.com + rim @ rotation.T, params.body_thickness / 2), instant.label
+
+
+def test_the_search_size_is_reported():
+    suite = {entry.name: entry for entry in terrain_suite(seed=0)}
+    flat = suite["gap-1"]   # one region per wall: the root relaxation is the plan
+    plan = planner_with(solver="bnb").plan(flat.terrain, flat.rounds)
+    assert plan.status == Status.OPTIMAL and plan.n_binary == 0 and plan.nodes == 1
+    banded = suite["band-5"]
+    for solver in ("bnb", "scip"):
+        plan = planner_with(solver=solver).plan(banded.terrain, banded.rounds)
+        assert plan.status == Status.OPTIMAL and plan.nodes > 1, solver  # a region to choose: a search
