@@ -20,6 +20,11 @@ such a plan; (b) and (c) record the time each incumbent was found. The optima ar
 1e-4 relative. Paper (Gurobi, i7-8750H): 420 ms.
 
 Run: ``python bench/posture_planner.py [--baseline-limit 120] [--repeats 5]``
+
+``--suite`` instead times every terrain of :func:`planner.terrain_suite` at its rounds: the default
+backend (the own B&B) against SCIP (``--scip-limit`` per terrain) on the same formulation, their
+ratio, the nodes each searched, whether their optima agree at 1e-4, and the B&B's worst and median
+time against the targets (every terrain <= 420 ms, median <= 100 ms).
 """
 
 from __future__ import annotations
@@ -31,10 +36,12 @@ import time
 
 import cvxpy as cp
 import numpy as np
+from tqdm import tqdm
 
-from planner import PosturePlanner, PostureSettings, plan_climb, scenarios
+from planner import PosturePlanner, PostureSettings, plan_climb, scenarios, terrain_suite
 
 TARGET = 0.420  # [s], the paper's Gurobi time for this problem
+SUITE_MEDIAN_TARGET = 0.100  # [s], the suite's median B&B time
 WHOLE_TARGET = 0.600  # [s], the target for the whole two-step plan
 PAPER_WHOLE = 1.380  # [s], the paper's total (posture plus 96 force instants)
 
@@ -77,7 +84,16 @@ def main() -> None:
                         help="time limit of each baseline solve [s]; a capped run prints '>='")
     parser.add_argument("--repeats", type=int, default=5, help="runs of (b) and (c); the median is printed")
     parser.add_argument("--rounds", type=int, default=8)
+    parser.add_argument("--suite", action="store_true",
+                        help="time every terrain of the terrain suite instead")
+    parser.add_argument("--seed", type=int, default=0, help="with --suite: the suite's seed")
+    parser.add_argument("--scip-limit", type=float, default=60.0,
+                        help="with --suite: SCIP's time limit per terrain [s]; a capped run prints '>='")
+    parser.add_argument("--terrains", nargs="+", help="with --suite: only these terrains (names)")
     args = parser.parse_args()
+    if args.suite:
+        suite(args)
+        return
 
     print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     terrain = scenarios.obstacle()
@@ -127,6 +143,40 @@ def main() -> None:
           f"{fast_opt * 1e3:.0f} ms to proven optimality: "
           f"{'met' if max(fast_first, fast_opt) <= TARGET else 'NOT met'}")
     whole_plan(args.rounds, args.repeats, baseline=rows[0][2])
+
+
+def suite(args: argparse.Namespace) -> None:
+    """The B&B against SCIP on every terrain of the suite (module docstring)."""
+    entries = [e for e in terrain_suite(seed=args.seed) if not args.terrains or e.name in args.terrains]
+    print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    rows = []
+    for entry in tqdm(entries, desc="terrains"):
+        bnb = PosturePlanner(settings=PostureSettings(solver="bnb", time_limit=120.0)).plan(
+            entry.terrain, entry.rounds)
+        scip = PosturePlanner(settings=PostureSettings(solver="scip", time_limit=args.scip_limit)).plan(
+            entry.terrain, entry.rounds)
+        rows.append((entry, bnb, scip))
+    print(f"load average after the run: {os.getloadavg()[0]:.2f}")
+    print("\n| terrain | rounds | binaries | B&B [ms] | B&B relaxations | SCIP [ms] | SCIP nodes "
+          "| B&B / SCIP | optima agree (1e-4) |\n|---|---|---|---|---|---|---|---|---|")
+    for entry, bnb, scip in rows:
+        capped = scip.status != "optimal"
+        agree = (abs(bnb.cost - scip.cost) <= 1e-4 * abs(scip.cost) if not capped
+                 else "SCIP not proven")
+        print(f"| {entry.name} | {entry.rounds} | {bnb.n_binary} | {bnb.solve_time * 1e3:.0f}"
+              f"{'' if bnb.status == 'optimal' else ' (' + str(bnb.status) + ')'} | {bnb.nodes} | "
+              f"{'>=' if capped else ''}{scip.solve_time * 1e3:.0f} | {scip.nodes} | "
+              f"{bnb.solve_time / scip.solve_time:.3f} | {agree} |")
+    times = [bnb.solve_time for _, bnb, _ in rows]
+    worst = max(range(len(rows)), key=lambda k: times[k])
+    median = statistics.median(times)
+    total_bnb, total_scip = sum(times), sum(scip.solve_time for _, _, scip in rows)
+    print(f"\nB&B worst {times[worst] * 1e3:.0f} ms ({rows[worst][0].name}), median {median * 1e3:.0f} ms; "
+          f"all terrains {total_bnb:.1f} s against SCIP's {total_scip:.1f} s ({total_bnb / total_scip:.3f}x)")
+    within = sum(t <= TARGET for t in times)
+    print(f"targets: every terrain <= {TARGET * 1e3:.0f} ms: {'met' if times[worst] <= TARGET else 'NOT met'}"
+          f" ({within} of {len(times)}); median <= {SUITE_MEDIAN_TARGET * 1e3:.0f} ms: "
+          f"{'met' if median <= SUITE_MEDIAN_TARGET else 'NOT met'}")
 
 
 def whole_plan(rounds: int, repeats: int, baseline: float) -> None:
