@@ -21,12 +21,13 @@ from planner.status import Status
 class NodeSolver:
     """Solves the convex relaxation of a node (each toe in the hull of its allowed regions).
 
-    When every (round, toe) has the same number of plane equalities whatever subset of its
-    candidates is allowed (all candidates coplanar, or a single one), each (round, toe) gets a
-    fixed block of hull rows, padded with repeated rows, so every node has the same sparsity:
-    one Clarabel solver is set up once and each node only updates A's values and b, which skips
-    the set-up (~40 % of a node's time on the obstacle MICP), and the variables pinned by their
-    bounds are eliminated (~12 %). Otherwise each node is set up anew.
+    Each (round, toe) gets a fixed block of hull rows, padded with repeated rows, and at most one
+    plane equality (all-zero where the allowed regions lie on different planes, the steps' face
+    and the wall below it), so every node has the same sparsity: one Clarabel solver is set up
+    once and each node only updates A's values and b, which skips the set-up (~40 % of a node's
+    time on the obstacle MICP; 1.5x per node on the steps), and the variables pinned by their
+    bounds are eliminated (~12 %). Only regions whose hulls need more than one equality (none of
+    the suite's) set each node up anew.
     """
 
     def __init__(self, form: Formulation) -> None:
@@ -73,11 +74,14 @@ class NodeSolver:
         for key, options in subsets.items():
             for allowed in options:
                 self._block(key, allowed)
+        # A (round, toe) whose candidates lie on different planes has a plane equality for some
+        # subsets and none for others (their hull is solid): those get all-zero equality rows, so
+        # that every node has the same rows (a zero row of the zero cone constrains nothing).
         n_eq = {key: {len(self.blocks[(key, a)][1]) for a in options} for key, options in subsets.items()}
-        self.fixed_structure = all(len(counts) == 1 for counts in n_eq.values())
+        self.fixed_structure = all(counts <= {0, 1} for counts in n_eq.values())
         self.ineq_size: dict | None = None
         if self.fixed_structure:
-            self.eq_size = {key: counts.pop() for key, counts in n_eq.items()}
+            self.eq_size = {key: max(counts) for key, counts in n_eq.items()}
             self.ineq_size = {key: max(len(self.blocks[(key, a)][3]) for a in options)
                               for key, options in subsets.items()}
             root = {key: frozenset(options) for key, options in form.candidates.items()}
@@ -108,6 +112,8 @@ class NodeSolver:
 
     def _padded(self, key, allowed) -> tuple:
         e, f, c, d = self._block(key, allowed)
+        if len(f) < self.eq_size[key]:
+            e, f = np.zeros((self.eq_size[key], 3)), np.zeros(self.eq_size[key])
         pad = self.ineq_size[key] - len(d)
         if pad:
             c, d = np.vstack([c, np.repeat(c[-1:], pad, axis=0)]), np.concatenate([d, np.repeat(d[-1], pad)])
