@@ -2,8 +2,9 @@
 """Train and compare agents on TwoWallClimb-v0: the planner, behaviour cloning, DAgger, PPO and SAC.
 
 With no arguments: a short end-to-end demo on the default scenario (the shipped plan, expert
-demonstrations, behaviour cloning, then the planner and BC evaluated on the same seeded episodes
-with and without the safety filter), printing the comparison table.
+demonstrations, behaviour cloning, then the planner and BC evaluated on the same 20 seeded,
+randomised episodes of the plan's first two rounds with and without the safety filter), printing
+the comparison table with 95 % intervals.
 
 Subcommands (``python train.py <command> --help`` lists each one's options):
 
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -70,14 +72,15 @@ def _demo_options(parser: argparse.ArgumentParser, episodes: int) -> None:
                        help="std of the noise on the executed expert action while recording [action units]")
 
 
-def _eval_options(parser: argparse.ArgumentParser, episodes: int) -> None:
+def _eval_options(parser: argparse.ArgumentParser, episodes: int,
+                  processes: str = "the episodes run one after the other in this process") -> None:
     from planner import add_backend_arguments
 
     group = parser.add_argument_group("evaluation")
     group.add_argument("--episodes", type=int, default=episodes, help="evaluation episodes per agent")
     group.add_argument("--filter", choices=("off", "on", "both"), default="both",
                        help="evaluate without, with, or both without and with the safety filter")
-    add_backend_arguments(group, processes_default="the episodes run one after the other in this process")
+    add_backend_arguments(group, processes_default=processes)
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
@@ -96,7 +99,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     demo = add("demo", "end-to-end demo: plan, demonstrations, BC, comparison with the planner", "runs/demo")
     _demo_options(demo, 6)
     _bc_options(demo)
-    _eval_options(demo, 3)
+    _eval_options(demo, 20, processes="all cores")
+    # Seeded episodes that differ (randomised), enough of them for intervals, on a two-round horizon
+    # so that the demo stays a few minutes long.
+    demo.set_defaults(randomize=True, rounds=2, processes=os.cpu_count() or 1)
 
     collect = add("collect", "record expert demonstrations (.npz)", "runs/demos")
     collect.add_argument("--demo-episodes", type=int, default=10, help="expert episodes")
@@ -272,10 +278,14 @@ def run_demo(args: argparse.Namespace) -> None:
     finally:
         env.close()
     print(f"      saved {path}")
-    print(f"[4/4] evaluation: {args.episodes} seeded episodes per agent, filter {args.filter}")
-    _compare([PlannerAgent(), ModelAgent(model, "bc")], args,
-             f"Demo: planner vs behaviour cloning on '{args.scenario}' "
-             f"({demos.n_episodes} expert episodes, {args.epochs} BC epochs)")
+    world = "randomised" if args.randomize else "nominal"
+    print(f"[4/4] evaluation: {args.episodes} seeded {world} episodes per agent, filter {args.filter}")
+    planner = PlannerAgent()
+    planner.name = "planner (nominal)"  # it knows the nominal mu and no payload, whatever was drawn
+    horizon = f"first {args.rounds} rounds" if args.rounds else "whole plan"
+    _compare([planner, ModelAgent(model, "bc")], args,
+             f"Demo: planner vs behaviour cloning on '{args.scenario}' ({horizon}, {world} episodes; "
+             f"{demos.n_episodes} expert episodes, {args.epochs} BC epochs)")
 
 
 def run_collect(args: argparse.Namespace) -> None:

@@ -40,7 +40,7 @@ def test_demo_with_a_yaml_config(tmp_path, capsys):
     config.write_text(f"demo_episodes: 1\nepochs: 2\nepisodes: 1\nrun_dir: {tmp_path / 'demo'}\n")
     assert train.main(["demo", "--config", str(config), *TINY]) == 0
     out = capsys.readouterr().out
-    assert "| planner | off |" in out and "| bc | on |" in out
+    assert "| planner (nominal) | off |" in out and "| bc | on |" in out
     assert (tmp_path / "demo" / "demos.npz").exists() and (tmp_path / "demo" / "bc.zip").exists()
 
 
