@@ -128,6 +128,10 @@ class EnvSettings:
     path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
     push and the legs' restoring forces squeeze unevenly."""
 
+    expert_continuity: bool = True
+    """Where the expert's loaded force planner finds no forces, it takes the safe forces nearest to
+    those commanded now; off, the optimum of the plan's own force problem, which can be 70 N away
+    from the last command at some toe (a neighbour unloads and slides)."""
     force_tracking_gain: float = 0.0
     """Closed-loop force tracking (:class:`climb_env.gait.ForceTracking`): the fraction of each toe's
     force error (commanded minus measured) added per step to a correction of its next command; 0

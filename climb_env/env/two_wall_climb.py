@@ -395,8 +395,9 @@ class TwoWallClimbEnv(gym.Env):
         """The expert's forces at ``stance`` (6, 3) [N, world frame], or None where none are safe.
 
         The first of :attr:`expert_planners` finds them; where it cannot and the forces commanded
-        now are known (``reference``), the safe forces nearest to those (the plan's S_mu, S_tau, f_min
-        and the action's box: the last planner's feasible set), else the last planner's optimum.
+        now are known (``reference``), with ``expert_continuity`` the safe forces nearest to those
+        (the plan's S_mu, S_tau, f_min and the action's box: the last planner's feasible set), else
+        the last planner's optimum.
         Switching straight to another optimum moves a toe's force by up to 70 N in one step (the
         obstacle climb under randomisation): a neighbour unloads, lifts off and slides.
         """
@@ -404,7 +405,7 @@ class TwoWallClimbEnv(gym.Env):
         result = first.solve(stance)
         if result.found:
             return result.forces
-        if reference is not None:
+        if reference is not None and self.settings.expert_continuity:
             safe = others[-1].settings if others else first.settings
             nearest = self._continuity.project(stance, reference, safe.s_mu, safe.min_s_tau,
                                                safe.min_normal_force, safe.max_normal_force,

@@ -80,3 +80,15 @@ def test_where_the_loaded_planner_finds_nothing_the_expert_takes_the_safe_forces
         env.step(env.expert_action())
     env.close()
     assert sum(distances) < 0.5 * sum(to_optimum)
+
+
+def test_without_continuity_the_expert_falls_back_on_the_plan_problem_optimum():
+    env = TwoWallClimbEnv("parallel", expert_min_normal_force=20.0, expert_max_normal_force=20.0,
+                          expert_continuity=False)
+    env.reset(seed=0)
+    for _ in range(10):
+        stance = env.measured_stance()
+        optimum = env.expert_planners[-1].solve(stance).forces
+        np.testing.assert_allclose(env.action_to_forces(env.expert_action()), optimum, atol=1e-3)
+        env.step(env.expert_action())
+    env.close()
