@@ -119,8 +119,9 @@ def margin(args: argparse.Namespace) -> int:
 def robustness(args: argparse.Namespace) -> int:
     from climb_env.studies.robustness import AGENTS, robustness_study
 
+    options = {} if args.max_force_change is None else {"max_force_change": args.max_force_change}
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
-                             args.s_mu, backend=backend_from(args))
+                             args.s_mu, backend=backend_from(args), filter_options=options)
     folder = study.save(args.out)
     table = study.table()
     print(table)
@@ -187,6 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     p_robust.add_argument("--seeds", type=int, default=20,
                           help="episodes per scenario and agent (seeds 0..N-1)")
     p_robust.add_argument("--s-mu", type=float, default=1.8, help="the safety filter's S_mu")
+    p_robust.add_argument("--max-force-change", type=float, default=None,
+                          help="the safety filter's rate bound [N per force component and step] "
+                               "(default: the filter's; inf: none)")
     add_backend_arguments(p_robust)
     p_robust.add_argument("--out", default="runs/robustness", help="output folder")
     p_robust.set_defaults(run=robustness)

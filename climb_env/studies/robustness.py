@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +71,7 @@ class RobustEpisode:
 
 
 def _episode(task: tuple) -> RobustEpisode:
-    scenario, agent, seed, s_mu = task
+    scenario, agent, seed, s_mu, filter_options = task
     if agent.endswith("-expert"):
         knowledge = agent.removesuffix("-expert")
         env = TwoWallClimbEnv(scenario, randomize=RANDOMIZATION, expert_knowledge=knowledge)
@@ -79,7 +79,7 @@ def _episode(task: tuple) -> RobustEpisode:
         wrapped = env
     elif agent == "random-in-filter":
         env = TwoWallClimbEnv(scenario)
-        wrapped = SafetyFilter(env, s_mu=s_mu)
+        wrapped = SafetyFilter(env, s_mu=s_mu, **filter_options)
         rng = np.random.default_rng([0, seed])  # the proposals of agents.RandomAgent(seed=0)
         act = lambda _: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)  # noqa: E731
     else:
@@ -105,6 +105,8 @@ class RobustnessStudy:
 
     episodes: tuple[RobustEpisode, ...]
     s_mu: float
+    filter_options: dict = field(default_factory=dict)
+    """The random agent's further :class:`~climb_env.SafetyFilter` keywords (its rate bound)."""
 
     def table(self) -> str:
         """Markdown: per scenario and agent, the episodes, the feasible draws, how many of those
@@ -131,7 +133,8 @@ class RobustnessStudy:
         """Write ``robustness.json`` and ``robustness.md`` into ``folder``; returns the folder."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        data = {"s_mu": self.s_mu, "randomization": asdict(RANDOMIZATION),
+        data = {"s_mu": self.s_mu, "filter_options": self.filter_options,
+                "randomization": asdict(RANDOMIZATION),
                 "episodes": [asdict(e) for e in self.episodes]}
         (folder / "robustness.json").write_text(json.dumps(data, indent=1))
         (folder / "robustness.md").write_text(self.table() + "\n")
@@ -140,17 +143,19 @@ class RobustnessStudy:
 
 def robustness_study(scenarios: Sequence[str], seeds: int = 20, agents: Sequence[str] = AGENTS,
                      s_mu: float = DEFAULT_S_MU, processes: int | None = None,
-                     progress: bool = True, backend: Backend | None = None) -> RobustnessStudy:
+                     progress: bool = True, backend: Backend | None = None,
+                     filter_options: dict | None = None) -> RobustnessStudy:
     """Run ``seeds`` episodes (reset seeds 0 .. seeds-1) of each agent on each built-in scenario,
-    over ``backend`` (default: local processes, ``processes`` of them)."""
+    over ``backend`` (default: local processes, ``processes`` of them); ``filter_options`` are
+    further keywords of the random agent's :class:`~climb_env.SafetyFilter` (``max_force_change``)."""
     for scenario in scenarios:
         shipped_plan(scenario)  # an unknown name fails here, not in a worker
     unknown = sorted(set(agents) - set(AGENTS))
     if unknown:
         raise ValueError(f"unknown agents {unknown}; choose among {AGENTS}")
-    tasks = [(scenario, agent, seed, s_mu) for scenario in scenarios for agent in agents
-             for seed in range(seeds)]
+    tasks = [(scenario, agent, seed, s_mu, dict(filter_options or {})) for scenario in scenarios
+             for agent in agents for seed in range(seeds)]
     # each worker runs at most 8 episodes: PyBullet worlds leak a little
     results = parallel_map(_episode, tasks, backend or Backend(processes=processes), max_tasks_per_worker=8)
     episodes = list(tqdm(results, total=len(tasks), desc="episodes", disable=not progress))
-    return RobustnessStudy(tuple(episodes), s_mu)
+    return RobustnessStudy(tuple(episodes), s_mu, dict(filter_options or {}))
