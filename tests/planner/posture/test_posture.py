@@ -226,26 +226,34 @@ def test_the_branch_and_bound_reaches_the_scip_optimum(name):
     assert bnb.cost == pytest.approx(scip.cost, rel=2e-4)
 
 
-def _suite_optima_agree(names) -> None:
-    """Both backends prove an optimum within rel_gap = 1e-4 of the true one, from above: their costs
-    are then within 1e-4 of each other."""
+def _suite_optima(names, scip_proves: bool) -> None:
+    """The default B&B's plan meets every constraint and is proven optimal (rel_gap 1e-4). Where
+    SCIP proves its own optimum too, both lie within 1e-4 above the true one, hence of each other
+    (``scip_proves``); SCIP does not always: on steps-3 it reports a plan 3 % dearer than the B&B's
+    as optimal (its warm start from the B&B's plan then finds that one), so on the whole suite the
+    check is that the B&B's optimum is never worse than SCIP's."""
     for entry in terrain_suite(seed=0):
         if names is not None and entry.name not in names:
             continue
-        bnb = PosturePlanner().plan(entry.terrain, entry.rounds)  # the default backend
+        default = PosturePlanner()
+        bnb = default.plan(entry.terrain, entry.rounds)
         scip = planner_with(solver="scip", time_limit=600).plan(entry.terrain, entry.rounds)
-        assert bnb.solver == "bnb"
-        assert bnb.status == scip.status == Status.OPTIMAL, entry.name
-        assert abs(bnb.cost - scip.cost) <= 1e-4 * scip.cost, (entry.name, bnb.cost, scip.cost)
+        assert bnb.solver == "bnb" and bnb.status == Status.OPTIMAL, entry.name
+        _check_plan(entry.terrain, bnb, default)
+        if scip.found:   # within SCIP's time limit
+            assert bnb.cost <= scip.cost * (1 + 1e-4), (entry.name, bnb.cost, scip.cost)
+        if scip_proves:
+            assert scip.status == Status.OPTIMAL, entry.name
+            assert abs(bnb.cost - scip.cost) <= 1e-4 * scip.cost, (entry.name, bnb.cost, scip.cost)
 
 
 def test_the_default_branch_and_bound_reaches_the_scip_optimum_on_a_sample_of_the_suite():
-    _suite_optima_agree({"gap-1", "angled-3", "band-5", "payload-2"})
+    _suite_optima({"gap-1", "angled-3", "band-5", "payload-2"}, scip_proves=True)
 
 
 @pytest.mark.slow
-def test_the_default_branch_and_bound_reaches_the_scip_optimum_on_the_whole_suite():
-    _suite_optima_agree(None)
+def test_the_default_branch_and_bound_is_never_worse_than_scip_on_the_whole_suite():
+    _suite_optima(None, scip_proves=False)
 
 
 @pytest.mark.slow
