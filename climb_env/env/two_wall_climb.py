@@ -432,7 +432,7 @@ class TwoWallClimbEnv(gym.Env):
         footholds = self._footholds.positions if self.settings.measured_footholds else None
         try:
             targets = self.controller.joint_targets(step, forces, self._readout.body.position - command.com,
-                                                    footholds, self._tracking.correction)
+                                                    footholds, self._tracking.active_correction)
         except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach
             self._command = command
             return self._ended(f"kinematics: no servo targets at step {step}: {err}")

@@ -54,6 +54,11 @@ class ForceTracking:
             correction[too_large] *= (self.limit / norms[too_large])[:, None]
         self.correction = correction
 
+    @property
+    def active_correction(self) -> np.ndarray | None:
+        """:attr:`correction`, or None when tracking is off (nothing to add)."""
+        return self.correction if self.gain != 0.0 else None
+
     def corrected(self, forces: np.ndarray) -> np.ndarray:
         """``forces`` (6, 3) [N] plus each toe's correction: the forces to command the servos with."""
         return forces + self.correction if self.gain != 0.0 else forces
