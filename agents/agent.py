@@ -7,6 +7,7 @@ has ``attach(env)``, which the evaluation calls after making each environment.
 
 from __future__ import annotations
 
+import io
 import json
 import zipfile
 from pathlib import Path
@@ -44,6 +45,17 @@ class ModelAgent:
 
     def attach(self, env: gym.Env) -> None:
         """Nothing to do: the model acts on observations alone."""
+
+    def __getstate__(self) -> dict:
+        # Sent to evaluation workers as the model's saved zip: the model itself holds the
+        # environment it was trained in, whose solvers cannot be pickled.
+        buffer = io.BytesIO()
+        self.model.save(buffer)
+        return {"name": self.name, "algorithm": type(self.model), "model": buffer.getvalue()}
+
+    def __setstate__(self, state: dict) -> None:
+        self.name = state["name"]
+        self.model = state["algorithm"].load(io.BytesIO(state["model"]), device="cpu")
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)

@@ -1,7 +1,19 @@
 import numpy as np
+from stable_baselines3 import PPO
 
-from agents import BCConfig, EnvConfig, ModelAgent, PlannerAgent, RandomAgent, evaluate, record, train_bc
+from agents import (
+    BCConfig,
+    EnvConfig,
+    ModelAgent,
+    PlannerAgent,
+    RandomAgent,
+    evaluate,
+    make_env,
+    record,
+    train_bc,
+)
 from agents.evaluation import comparison_table
+from planner import Backend
 
 
 def test_the_same_seeds_give_the_same_episodes(short):
@@ -64,3 +76,17 @@ def test_the_intervals_are_wilsons_for_rates_and_a_bootstrap_for_means():
     assert ci.low < 1.0 < ci.high and ci.high - ci.low < 0.1  # about 4 standard errors wide
     assert mean_interval(sample) == ci  # seeded: reproducible
     assert mean_interval([2.0, 2.0, float("nan")]) == (m := mean_interval([2.0])) and m.low == m.high == 2.0
+
+
+def test_a_model_trained_here_is_evaluated_the_same_on_worker_processes(short):
+    config = short.replace(randomize=True, max_episode_steps=40)
+    env = make_env(config)
+    agent = ModelAgent(PPO("MlpPolicy", env, n_steps=32, batch_size=32, seed=0, device="cpu"), "ppo")
+    try:  # the model holds its environment (solvers that cannot be pickled): sent as its saved zip
+        here = evaluate(agent, episodes=2, seed=5, env_config=config)
+        there = evaluate(agent, episodes=2, seed=5, env_config=config, backend=Backend(processes=2))
+    finally:
+        env.close()
+    for a, b in zip(here.episodes, there.episodes):
+        assert (a.seed, a.steps, a.fell) == (b.seed, b.steps, b.fell)
+        assert a.episode_return == b.episode_return
