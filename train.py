@@ -143,6 +143,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     compare = add("compare", "compare agents on the same seeded episodes", "runs/compare")
     compare.add_argument("--agents", nargs="+", default=["planner"],
                          help="'planner', 'random', PATH or NAME=PATH (e.g. planner bc=runs/bc/model.zip)")
+    compare.add_argument("--preset", choices=("randomized",), default=None,
+                         help="train and compare the preset's rows instead (agents.PRESETS: its world, "
+                              "budgets and rows; --agents, the environment options and --episodes "
+                              "do not apply)")
     _eval_options(compare, 5)
     return parser, sub
 
@@ -376,6 +380,15 @@ def run_evaluate(args: argparse.Namespace) -> None:
 
 
 def run_compare(args: argparse.Namespace) -> None:
+    if args.preset is not None:
+        from agents import PRESETS, run_comparison
+        from planner import backend_from
+
+        backend = backend_from(args) if args.backend == "ray" or args.processes else None
+        table = run_comparison(PRESETS[args.preset], args.run_dir, args.seed, backend, args.progress)
+        print(table.read_text())
+        print(f"written: {table}, {args.run_dir / 'comparison.png'}, {args.run_dir / 'preset.json'}")
+        return
     _compare([_agent(spec, args.seed) for spec in args.agents], args, f"Comparison on '{args.scenario}'")
 
 

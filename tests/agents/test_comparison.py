@@ -1,0 +1,20 @@
+import json
+
+from agents import PRESETS, Budget, run_comparison
+
+TINY = Budget(demo_episodes=1, bc_epochs=1, dagger_iterations=1, dagger_episodes=1, ppo_timesteps=64,
+              sac_timesteps=64, episodes=1)
+
+
+def test_the_randomized_preset_trains_and_evaluates_every_row(tmp_path):
+    preset = PRESETS["randomized"]
+    tiny = preset.replace(env=preset.env.replace(rounds=1, max_episode_steps=30), budget=TINY)
+    table = run_comparison(tiny, tmp_path).read_text()
+    for row in preset.rows:
+        assert f"| {row.name} | {'on' if row.safety_filter else 'off'} | 1 |" in table, row
+    assert "Budgets: 1 expert episodes" in table and "PPO 64 steps" in table
+    saved = json.loads((tmp_path / "preset.json").read_text())
+    assert saved["env"]["randomize"] is True and saved["budget"]["episodes"] == 1
+    # every learner is saved where the next session can evaluate it again
+    assert (tmp_path / "ppo_internal_filter" / "model.zip").exists()
+    assert (tmp_path / "dagger" / "model.zip").exists()
