@@ -4,8 +4,8 @@ Side by side, in one run, on the same :class:`planner.posture.Formulation` (same
 cones, big-M values and cost):
 
 (a) the baseline: a plain cvxpy model handed to SCIP (``cp.SCIP``), as one would write it first;
-(b) the same MICP built directly in SCIP through pyscipopt (``solver="scip"``, the default);
-(c) the fast path: our own branch-and-bound with Clarabel at each node (``solver="bnb"``).
+(b) the same MICP built directly in SCIP through pyscipopt (``solver="scip"``, the reference);
+(c) the fast path: our own branch-and-bound with Clarabel at each node (``solver="bnb"``, the default).
 
 (b) and (c) add the symmetry-breaking row ``sum_j pitch[j] >= 0``, valid because the obstacle
 scenario is mirror-symmetric (it keeps one of each mirrored pair of optima, so the optimal cost
