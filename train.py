@@ -143,8 +143,9 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     compare = add("compare", "compare agents on the same seeded episodes", "runs/compare")
     compare.add_argument("--agents", nargs="+", default=["planner"],
                          help="'planner', 'random', PATH or NAME=PATH (e.g. planner bc=runs/bc/model.zip)")
-    compare.add_argument("--preset", choices=("randomized",), default=None,
-                         help="train and compare the preset's rows instead (agents.PRESETS: its world, "
+    compare.add_argument("--preset", default=None,
+                         help="a named comparison ('randomized'): train and compare its rows instead "
+                              "(agents.PRESETS: its world, "
                               "budgets and rows; --agents, the environment options and --episodes "
                               "do not apply)")
     _eval_options(compare, 5)
@@ -247,12 +248,17 @@ def _agent(spec: str, seed: int):
     return agent
 
 
-def _compare(agents: list, args: argparse.Namespace, title: str) -> str:
-    from agents import evaluate, write_report
+def _evaluation_backend(args: argparse.Namespace):
+    """Where evaluation episodes run: in this process unless --backend or --processes asks for workers."""
     from planner import backend_from
 
-    # in this process unless --backend or --processes asks for workers
-    backend = backend_from(args) if args.backend == "ray" or args.processes else None
+    return backend_from(args) if args.backend == "ray" or args.processes else None
+
+
+def _compare(agents: list, args: argparse.Namespace, title: str) -> str:
+    from agents import evaluate, write_report
+
+    backend = _evaluation_backend(args)
     results = [evaluate(agent, args.scenario, args.episodes, args.seed, filter=on,
                         env_config=_env_config(args), progress=args.progress, backend=backend)
                for agent in agents for on in _filters(args.filter)]
@@ -382,10 +388,11 @@ def run_evaluate(args: argparse.Namespace) -> None:
 def run_compare(args: argparse.Namespace) -> None:
     if args.preset is not None:
         from agents import PRESETS, run_comparison
-        from planner import backend_from
 
-        backend = backend_from(args) if args.backend == "ray" or args.processes else None
-        table = run_comparison(PRESETS[args.preset], args.run_dir, args.seed, backend, args.progress)
+        if args.preset not in PRESETS:
+            raise SystemExit(f"--preset {args.preset!r}: choose one of {', '.join(sorted(PRESETS))}")
+        table = run_comparison(PRESETS[args.preset], args.run_dir, args.seed, _evaluation_backend(args),
+                               args.progress)
         print(table.read_text())
         print(f"written: {table}, {args.run_dir / 'comparison.png'}, {args.run_dir / 'preset.json'}")
         return

@@ -96,22 +96,25 @@ PRESETS = {
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm)."""
 
 
-def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool):
-    """Train the row's learner (``bc``, ``dagger``, ``ppo``, ``sac``) and return it as an agent."""
+def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool, demos: dict):
+    """Train the row's learner (``bc``, ``dagger``, ``ppo``, ``sac``) and return it as an agent;
+    ``demos`` keeps the expert's demonstrations, recorded once for every supervised row."""
     budget = preset.budget
     env_config = preset.env.replace(action_mode=row.action_mode, safety_filter=row.safety_filter)
     folder = run_dir / (row.name.replace(" ", "_") + ("_filter" if row.safety_filter else ""))
     if row.kind in ("bc", "dagger"):
         env = make_env(env_config)
         try:
-            demos = record(env, budget.demo_episodes, seed=seed + 1000, noise=0.01, progress=progress)
+            if env_config not in demos:
+                demos[env_config] = record(env, budget.demo_episodes, seed=seed + 1000, noise=0.01,
+                                           progress=progress)
             bc = BCConfig(epochs=budget.bc_epochs, seed=seed)
             if row.kind == "bc":
-                model, _ = train_bc(env, demos, bc, progress=progress)
+                model, _ = train_bc(env, demos[env_config], bc, progress=progress)
             else:
                 config = DAggerConfig(iterations=budget.dagger_iterations,
                                       episodes_per_iteration=budget.dagger_episodes, bc=bc)
-                model, _ = train_dagger(env, demos, config, seed=seed, progress=progress)
+                model, _ = train_dagger(env, demos[env_config], config, seed=seed, progress=progress)
         finally:
             env.close()
         agent = ModelAgent(model, row.name)
@@ -132,8 +135,10 @@ def run_comparison(preset: Preset, run_dir: str | Path, seed: int = 0, backend: 
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     results: list[EvaluationResult] = []
+    demos: dict = {}
     for row in preset.rows:
-        agent = PlannerAgent() if row.kind == "planner" else _learner(row, preset, run_dir, seed, progress)
+        agent = (PlannerAgent() if row.kind == "planner"
+                 else _learner(row, preset, run_dir, seed, progress, demos))
         agent.name = row.name
         config = preset.env.replace(action_mode=row.action_mode, expert_knowledge=row.expert_knowledge)
         results.append(evaluate(agent, episodes=preset.budget.episodes, seed=seed, filter=row.safety_filter,

@@ -23,7 +23,8 @@ Run: ``python bench/posture_planner.py [--baseline-limit 120] [--repeats 5]``
 
 ``--suite`` instead times every terrain of :func:`planner.terrain_suite` at its rounds: the default
 backend (the own B&B) against SCIP (``--scip-limit`` per terrain) on the same formulation, their
-ratio, the nodes each searched, whether their optima agree at 1e-4, and the B&B's worst and median
+ratio, the nodes each searched, the relative difference of their optima (within 1e-4 where both
+are proven; SCIP reports some dearer plans as optimal), and the B&B's worst and median
 time against the targets (every terrain <= 420 ms, median <= 100 ms).
 """
 
@@ -158,11 +159,12 @@ def suite(args: argparse.Namespace) -> None:
         rows.append((entry, bnb, scip))
     print(f"load average after the run: {os.getloadavg()[0]:.2f}")
     print("\n| terrain | rounds | binaries | B&B [ms] | B&B relaxations | SCIP [ms] | SCIP nodes "
-          "| B&B / SCIP | optima agree (1e-4) |\n|---|---|---|---|---|---|---|---|---|")
+          "| B&B / SCIP | B&B cost - SCIP cost, relative |\n|---|---|---|---|---|---|---|---|---|")
     for entry, bnb, scip in rows:
         capped = scip.status != "optimal"
-        agree = (abs(bnb.cost - scip.cost) <= 1e-4 * abs(scip.cost) if not capped
-                 else "SCIP not proven")
+        # both proven within 1e-4 of the optimum: |difference| <= 1e-4; below -1e-4 SCIP mis-proved
+        agree = (f"{(bnb.cost - scip.cost) / abs(scip.cost):+.1e}"
+                 + ("" if not capped else " (SCIP not proven)"))
         print(f"| {entry.name} | {entry.rounds} | {bnb.n_binary} | {bnb.solve_time * 1e3:.0f}"
               f"{'' if bnb.status == 'optimal' else ' (' + str(bnb.status) + ')'} | {bnb.nodes} | "
               f"{'>=' if capped else ''}{scip.solve_time * 1e3:.0f} | {scip.nodes} | "

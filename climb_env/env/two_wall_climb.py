@@ -76,12 +76,12 @@ from planner import (
     N_LEGS,
     ClimbPlan,
     ForcePlanner,
-    ForceProjector,
     Hexapod,
     Stance,
     StanceMatrices,
     Terrain,
     UnreachableError,
+    project_forces,
 )
 
 OBS_SIZE = 86
@@ -136,7 +136,6 @@ class TwoWallClimbEnv(gym.Env):
         """The expert: the plan's force planner within the action's box, first with every stance
         toe's normal force between ``expert_min_normal_force`` and ``expert_max_normal_force``, then
         (where that is infeasible) as the plan."""
-        self._continuity = ForceProjector(self.hexapod)  # the expert's fallback: see _expert_forces
         self.sim = ClimbSim(self.terrain, plan.params,
                             time_step=1.0 / (settings.control_hz * settings.substeps),
                             substeps=settings.substeps, solver_iterations=settings.solver_iterations,
@@ -407,9 +406,8 @@ class TwoWallClimbEnv(gym.Env):
             return result.forces
         if reference is not None and self.settings.expert_continuity:
             safe = others[-1].settings if others else first.settings
-            nearest = self._continuity.project(stance, reference, safe.s_mu, safe.min_s_tau,
-                                               safe.min_normal_force, safe.max_normal_force,
-                                               safe.max_tangent_force)
+            nearest = project_forces(stance, reference, self.hexapod, safe.s_mu, safe.min_s_tau,
+                                     safe.min_normal_force, safe.max_normal_force, safe.max_tangent_force)
             return nearest.forces if nearest.feasible else None
         for planner in others:
             result = planner.solve(stance)

@@ -22,7 +22,7 @@ from planner import N_LEGS
 
 
 class ForceTracking:
-    """The per-toe integral of the force error, and the corrected commands.
+    """The per-toe integral of the force error: the correction of each toe's next command.
 
     Args:
         gain: fraction of the error added to the correction per control step (0: off; 1: the
@@ -58,7 +58,3 @@ class ForceTracking:
     def active_correction(self) -> np.ndarray | None:
         """:attr:`correction`, or None when tracking is off (nothing to add)."""
         return self.correction if self.gain != 0.0 else None
-
-    def corrected(self, forces: np.ndarray) -> np.ndarray:
-        """``forces`` (6, 3) [N] plus each toe's correction: the forces to command the servos with."""
-        return forces + self.correction if self.gain != 0.0 else forces

@@ -16,7 +16,8 @@ def test_the_correction_integrates_the_error_of_the_held_toes_only():
         tracking.update(commanded, measured, held)
     np.testing.assert_allclose(tracking.correction[:5], np.tile([4.0, 0.0, 2.0], (5, 1)))
     np.testing.assert_array_equal(tracking.correction[5], 0.0)  # a toe off the wall winds nothing up
-    np.testing.assert_allclose(tracking.corrected(commanded)[0], [104.0, 0.0, 22.0])
+    np.testing.assert_array_equal(tracking.active_correction, tracking.correction)
+    assert ForceTracking(gain=0.0, limit=40.0).active_correction is None  # off: nothing to add
     tracking.update(commanded, measured, ~held)  # toes 0-4 leave the wall: their corrections restart
     np.testing.assert_array_equal(tracking.correction[:5], 0.0)
 
