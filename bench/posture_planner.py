@@ -26,6 +26,15 @@ backend (the own B&B) against SCIP (``--scip-limit`` per terrain) on the same fo
 ratio, the nodes each searched, the relative difference of their optima (within 1e-4 where both
 are proven; SCIP reports some dearer plans as optimal), and the B&B's worst and median
 time against the targets (every terrain <= 420 ms, median <= 100 ms).
+
+``--replan`` instead times re-planning (:func:`planner.replan_remaining`, what the environment's
+``replan="round"`` runs at every round boundary) on every terrain of the suite: each terrain's climb
+is planned, then at each round boundary the remaining rounds are planned again from that round's
+posture with the body 1 cm lower and 5 mm aside (a sag, the typical measured error), warm-started
+from the plan (its regions the first incumbent) against cold, (1) with the environment's time limit
+(``--replan-limit``, default ``EnvSettings.replan_time_limit``) and (2) to proven optimality. It
+prints per terrain the median posture time of each and the ratio warm / cold, and the median over
+all re-plans against the target (<= 50 ms).
 """
 
 from __future__ import annotations
@@ -39,12 +48,22 @@ import cvxpy as cp
 import numpy as np
 from tqdm import tqdm
 
-from planner import PosturePlanner, PostureSettings, plan_climb, scenarios, terrain_suite
+from planner import (
+    PosturePlanner,
+    PostureSettings,
+    StartPosture,
+    plan_climb,
+    replan_remaining,
+    scenarios,
+    terrain_suite,
+)
 
 TARGET = 0.420  # [s], the paper's Gurobi time for this problem
 SUITE_MEDIAN_TARGET = 0.100  # [s], the suite's median B&B time
 WHOLE_TARGET = 0.600  # [s], the target for the whole two-step plan
 PAPER_WHOLE = 1.380  # [s], the paper's total (posture plus 96 force instants)
+REPLAN_TARGET = 0.050  # [s], the median posture time of a re-plan
+SAG = np.array([0.0, 0.005, -0.01])  # [m], the body's displacement at each re-plan's start
 
 
 def cvxpy_baseline(form, rel_gap: float, time_limit: float) -> tuple[float, float, str]:
@@ -90,10 +109,18 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="with --suite: the suite's seed")
     parser.add_argument("--scip-limit", type=float, default=60.0,
                         help="with --suite: SCIP's time limit per terrain [s]; a capped run prints '>='")
-    parser.add_argument("--terrains", nargs="+", help="with --suite: only these terrains (names)")
+    parser.add_argument("--terrains", nargs="+",
+                        help="with --suite or --replan: only these terrains (names)")
+    parser.add_argument("--replan", action="store_true",
+                        help="time re-planning at every round boundary of the suite's climbs instead")
+    parser.add_argument("--replan-limit", type=float, default=0.05,
+                        help="with --replan: the re-plan's time limit [s] (the environment's default)")
     args = parser.parse_args()
     if args.suite:
         suite(args)
+        return
+    if args.replan:
+        replanning(args)
         return
 
     print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
@@ -179,6 +206,57 @@ def suite(args: argparse.Namespace) -> None:
     print(f"targets: every terrain <= {TARGET * 1e3:.0f} ms: {'met' if times[worst] <= TARGET else 'NOT met'}"
           f" ({within} of {len(times)}); median <= {SUITE_MEDIAN_TARGET * 1e3:.0f} ms: "
           f"{'met' if median <= SUITE_MEDIAN_TARGET else 'NOT met'}")
+
+
+def replanning(args: argparse.Namespace) -> None:
+    """Re-plans at every round boundary of the suite's climbs, warm against cold (module docstring)."""
+    entries = [e for e in terrain_suite(seed=args.seed) if not args.terrains or e.name in args.terrains]
+    print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    rows = []
+    for entry in tqdm(entries, desc="terrains"):
+        plan = plan_climb(entry.terrain, entry.rounds)
+        if not plan.found:
+            rows.append((entry, None))
+            continue
+        runs = {key: [] for key in ("warm", "cold", "warm proven", "cold proven")}
+        for done in range(1, plan.rounds):
+            start = StartPosture(plan.com[done] + SAG, plan.rpy[done], plan.toes[done], plan.regions[done])
+            for warm in (True, False):
+                label = "warm" if warm else "cold"
+                for key, limit in ((label, args.replan_limit), (label + " proven", 60.0)):
+                    runs[key].append(replan_remaining(plan, done, start, warm=warm, time_limit=limit))
+        rows.append((entry, runs))
+    print(f"load average after the run: {os.getloadavg()[0]:.2f}")
+    print(f"\n| terrain | re-plans | warm [ms] | cold [ms] | warm / cold | found warm, cold | proven within "
+          f"{args.replan_limit * 1e3:.0f} ms | to optimality warm [ms] | cold [ms] | warm / cold |\n"
+          "|---|---|---|---|---|---|---|---|---|---|")
+    every: dict[str, list[float]] = {key: [] for key in ("warm", "cold", "warm proven", "cold proven")}
+    for entry, runs in rows:
+        if runs is None:
+            print(f"| {entry.name} | (no plan at its rounds) |||||||||")
+            continue
+        median = {}
+        for key, results in runs.items():
+            times = [r.posture_time for r in results]
+            every[key] += times
+            median[key] = statistics.median(times)
+        found = [sum(r.found for r in runs[key]) for key in ("warm", "cold")]
+        proven = sum(r.status == "optimal" for r in runs["warm"])
+        n = len(runs["warm"])
+        print(f"| {entry.name} | {n} | {median['warm'] * 1e3:.0f} | {median['cold'] * 1e3:.0f} | "
+              f"{median['warm'] / median['cold']:.2f} | {found[0]}, {found[1]} of {n} | {proven} of {n} | "
+              f"{median['warm proven'] * 1e3:.0f} | {median['cold proven'] * 1e3:.0f} | "
+              f"{median['warm proven'] / median['cold proven']:.2f} |")
+    overall = {key: statistics.median(times) for key, times in every.items()}
+    print(f"\nover all {len(every['warm'])} re-plans, median posture time: warm "
+          f"{overall['warm'] * 1e3:.0f} ms, cold {overall['cold'] * 1e3:.0f} ms (limit "
+          f"{args.replan_limit * 1e3:.0f} ms); to proven optimality "
+          f"warm {overall['warm proven'] * 1e3:.0f} ms, cold {overall['cold proven'] * 1e3:.0f} ms "
+          f"({overall['warm proven'] / overall['cold proven']:.2f}x), worst "
+          f"{max(every['warm proven']) * 1e3:.0f} ms")
+    print(f"target: median re-plan <= {REPLAN_TARGET * 1e3:.0f} ms: "
+          f"{'met' if overall['warm'] <= REPLAN_TARGET else 'NOT met'} with the limit; "
+          f"{'met' if overall['warm proven'] <= REPLAN_TARGET else 'NOT met'} to proven optimality")
 
 
 def whole_plan(rounds: int, repeats: int, baseline: float) -> None:

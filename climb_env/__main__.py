@@ -121,7 +121,8 @@ def robustness(args: argparse.Namespace) -> int:
 
     options = {} if args.max_force_change is None else {"max_force_change": args.max_force_change}
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
-                             args.s_mu, backend=backend_from(args), filter_options=options)
+                             args.s_mu, backend=backend_from(args), filter_options=options,
+                             env_options={"replan": args.replan})
     folder = study.save(args.out)
     table = study.table()
     print(table)
@@ -191,6 +192,9 @@ def main(argv: list[str] | None = None) -> int:
     p_robust.add_argument("--max-force-change", type=float, default=None,
                           help="the safety filter's rate bound [N per force component and step] "
                                "(default: the filter's; inf: none)")
+    p_robust.add_argument("--replan", choices=["round"], default=None,
+                          help="re-plan the remaining rounds at every round boundary (the environment's "
+                               "replan keyword; default: the fixed plan)")
     add_backend_arguments(p_robust)
     p_robust.add_argument("--out", default="runs/robustness", help="output folder")
     p_robust.set_defaults(run=robustness)

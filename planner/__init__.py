@@ -9,7 +9,7 @@ Layers (each imports only those above it in this list): ``errors``, ``status``, 
 ``climb`` (the two steps together); ``feasibility`` and ``plots``; ``__main__`` (the CLI).
 """
 
-from planner.climb import ClimbPlan, PlanStatistics, plan_climb, replan_forces
+from planner.climb import ClimbPlan, PlanStatistics, Replan, plan_climb, replan_forces, replan_remaining
 from planner.errors import (
     InvalidInputError,
     PlannerError,
@@ -44,6 +44,7 @@ from planner.model import (
     joint_torques,
     linearized_rotation,
     rotation_matrix,
+    rpy_from_rotation,
     safety_factors,
     skew,
 )
@@ -61,6 +62,7 @@ from planner.posture import (
     PosturePlanner,
     PostureSettings,
     PostureWeights,
+    StartPosture,
     StepBounds,
     nearest_footholds,
     nominal_stance,
@@ -81,7 +83,8 @@ __all__ = [
     "HexapodParams", "Instant", "InvalidInputError", "joint_targets", "joint_torques",
     "linearized_rotation", "nearest_footholds", "nominal_stance", "plan_climb", "PlannerError",
     "PlanStatistics", "PosturePlan", "PosturePlanner", "PostureSettings", "PostureWeights",
-    "project_forces", "ProjectionResult", "replan_forces", "rotation_matrix", "rounds_to_goal",
+    "project_forces", "ProjectionResult", "Replan", "replan_forces", "replan_remaining", "rotation_matrix",
+    "rounds_to_goal", "rpy_from_rotation", "StartPosture",
     "safety_factors", "SafetyFactors", "scenarios", "skew", "SolverUnavailableError", "Stance",
     "StanceMatrices", "Status", "StepBounds", "SuiteTerrain", "Terrain", "terrain_suite",
     "UnreachableError", "wall_of",

@@ -25,8 +25,9 @@ from planner.force.planner import ForcePlanner, ForceSettings
 from planner.gait import DEFAULT_LEG_ORDER, gait_instants
 from planner.legs import N_LEGS
 from planner.model.robot import Hexapod, HexapodParams
+from planner.posture.formulation import StartPosture
 from planner.posture.planner import PosturePlanner, PostureSettings
-from planner.posture.result import PosturePlan
+from planner.posture.result import PosturePlan, given_plan
 from planner.status import Status
 from planner.terrain.walls import Terrain
 
@@ -174,6 +175,27 @@ class ClimbPlan:
             value = getattr(self, name)
             changes[name] = value[keep] if isinstance(value, np.ndarray) else tuple(value[i] for i in keep)
         return dataclasses.replace(self, **changes)
+
+    def spliced(self, rounds: int, rest: ClimbPlan) -> ClimbPlan:
+        """This plan's first ``rounds`` rounds followed by ``rest``, a plan that starts where the
+        robot stands after them (its posture 0 replaces this plan's posture ``rounds``; its
+        terrain, the walls it was planned on, becomes the whole plan's)."""
+        if not 0 <= rounds <= self.rounds:
+            raise InvalidInputError(f"rounds must be in [0, {self.rounds}] for this plan, got {rounds}")
+        keep = np.flatnonzero(np.asarray(self.instant_round) <= rounds)
+        changes = {}
+        for name in POSTURE_FIELDS:
+            head, tail = getattr(self, name)[:rounds], getattr(rest, name)
+            changes[name] = head + tail if isinstance(tail, tuple) else np.concatenate([head, tail])
+        for name in INSTANT_FIELDS:
+            head, tail = getattr(self, name), getattr(rest, name)
+            if name == "instant_round":
+                tail = tail + rounds
+            if isinstance(tail, np.ndarray):
+                changes[name] = np.concatenate([head[keep], tail])
+            else:
+                changes[name] = tuple(head[i] for i in keep) + tuple(tail)
+        return dataclasses.replace(self, terrain=rest.terrain, **changes)
 
     # --- files -----------------------------------------------------------------------
 
@@ -350,12 +372,99 @@ def replan_forces(plan: ClimbPlan, terrain: Terrain | None = None, force: ForceS
         return _plan_forces(terrain, plan.com, plan.rpy, plan.toes, (), hexapod, force_planner,
                             plan.posture_settings, DEFAULT_LEG_ORDER, payload, progress, statistics,
                             failure=plan.reason)
-    first_round_lifts = (plan.instant_round == 1) & (np.array(plan.instant_kind) == "lift")
-    order = tuple(int(leg) for leg in plan.instant_leg[first_round_lifts])
     result = _plan_forces(terrain, plan.com, plan.rpy, plan.toes, plan.regions, hexapod, force_planner,
-                          plan.posture_settings, order, payload, progress, statistics)
+                          plan.posture_settings, leg_order(plan), payload, progress, statistics)
     total = statistics.posture_time + time.perf_counter() - start
     return dataclasses.replace(result, statistics=result.statistics.replace(total_time=total))
+
+
+@dataclass(frozen=True)
+class Replan:
+    """What :func:`replan_remaining` came to.
+
+    Attributes:
+        plan: the whole climb with its remaining rounds re-planned, or None when the re-plan failed.
+        status: the posture planner's status, or the force stage's when the postures were found.
+        reason: why it failed or what limited it ("" when optimal).
+        rounds: the rounds re-planned.
+        warm: whether the current plan's regions seeded the search.
+        posture_time, force_time, total_time: wall times [s] of the postures, the forces at the
+            remaining instants, the whole call.
+        nodes: relaxations the branch-and-bound solved.
+        gap: the postures' proven relative optimality gap (inf when none were found).
+    """
+
+    plan: ClimbPlan | None
+    status: Status
+    reason: str
+    rounds: int
+    warm: bool
+    posture_time: float
+    force_time: float
+    total_time: float
+    nodes: int
+    gap: float = float("inf")
+
+    @property
+    def found(self) -> bool:
+        return self.plan is not None
+
+
+def replan_remaining(plan: ClimbPlan, done: int, start: StartPosture, *, terrain: Terrain | None = None,
+                     payload: float | None = None, warm: bool = True, time_limit: float | None = None,
+                     solver: str = "bnb", hexapod: Hexapod | None = None) -> Replan:
+    """The rounds after the first ``done`` planned again from ``start`` (where the robot stands now).
+
+    Postures (the plan's posture settings with ``solver``, the current plan's regions as the first
+    incumbent when ``warm``), then the gait instants and the forces at each (the plan's force
+    settings), spliced after the executed rounds (:meth:`ClimbPlan.spliced`): the schedule keeps its
+    length, and the last posture aims where the current plan ends. ``terrain`` (default the plan's)
+    is the walls as they are now; ``payload`` defaults to the plan's.
+    A failure (no postures, a toe out of reach, no safe forces at an instant) is a :class:`Replan`
+    without a plan, with the reason.
+    """
+    began = time.perf_counter()
+    if not isinstance(plan, ClimbPlan) or not plan.found:
+        raise InvalidInputError("replan_remaining needs a found ClimbPlan")
+    if not 1 <= done < plan.rounds:
+        raise InvalidInputError(f"done must be in [1, {plan.rounds - 1}] (rounds executed), got {done}")
+    terrain = terrain if terrain is not None else plan.terrain
+    hexapod = hexapod if hexapod is not None else Hexapod(plan.params)
+    settings = plan.posture_settings.replace(solver=solver)
+    if time_limit is not None:
+        settings = settings.replace(time_limit=time_limit)
+    rounds = plan.rounds - done
+    # The remaining rounds aim where the current plan ends (a plan cut short ends before the goal).
+    aim = Terrain(terrain.name, terrain.regions, terrain.boxes, terrain.start_com, plan.com[-1], plan.rpy[-1])
+    seed = None
+    if warm:
+        seed = given_plan(np.vstack([start.com, plan.com[done + 1:]]),
+                          np.vstack([start.rpy, plan.rpy[done + 1:]]),
+                          np.concatenate([start.toes[None], plan.toes[done + 1:]]),
+                          (start.regions,) + tuple(plan.regions[done + 1:]), plan.toes[-1])
+    postures = PosturePlanner(hexapod.params, settings).plan(aim, rounds, warm_start=seed, start=start)
+
+    def failed(status, reason: str, force_time: float = 0.0) -> Replan:
+        return Replan(None, Status(status), reason, rounds, warm, postures.solve_time, force_time,
+                      time.perf_counter() - began, postures.nodes, postures.gap)
+
+    if not postures.found:
+        return failed(postures.status, f"posture planner: {postures.reason}")
+    payload = plan.payload if payload is None else payload
+    rest = _plan_forces(terrain, postures.com, postures.rpy, postures.toes, postures.regions, hexapod,
+                        ForcePlanner(hexapod, plan.force_settings), settings, leg_order(plan), payload, False,
+                        PlanStatistics.of_posture(postures))
+    force_time = time.perf_counter() - began - postures.solve_time
+    if not rest.found:
+        return failed(rest.status, rest.reason, force_time)
+    return Replan(plan.spliced(done, rest), postures.status, postures.reason, rounds, warm,
+                  postures.solve_time, force_time, time.perf_counter() - began, postures.nodes, postures.gap)
+
+
+def leg_order(plan: ClimbPlan) -> tuple[int, ...]:
+    """The order the plan's legs step in (its first round's lift instants)."""
+    first_round_lifts = (plan.instant_round == 1) & (np.array(plan.instant_kind) == "lift")
+    return tuple(int(leg) for leg in plan.instant_leg[first_round_lifts])
 
 
 def _plan_forces(terrain: Terrain, com: np.ndarray, rpy: np.ndarray, toes: np.ndarray, regions,

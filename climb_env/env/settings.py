@@ -21,6 +21,8 @@ from climb_env.gait import FOOTHOLD_MARGIN, GaitTiming
 _NUMBER = (int, float, np.integer, np.floating)
 KNOWLEDGE = ("nominal", "privileged")
 """The values of :attr:`EnvSettings.expert_knowledge`."""
+REPLAN = (None, "round")
+"""The values of :attr:`EnvSettings.replan`."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +141,14 @@ class EnvSettings:
     force_tracking_limit: float = 40.0
     """Largest correction force tracking adds to a toe's command [N]."""
 
+    replan: str | None = None
+    """Online re-planning: ``"round"`` plans the remaining rounds' postures again from the measured
+    state (body pose, the toes where they stand) at every round boundary, warm-started from the
+    current plan (:func:`planner.replan_remaining`); None executes the plan made at the start."""
+    replan_time_limit: float = 0.05
+    """Wall-time limit of a re-plan's posture search [s]: the best plan found by then (the current
+    plan's regions from the measured state at least) is taken, its gap in ``info["replan"]``."""
+
     expert_knowledge: str = "nominal"
     """What the expert and the safety filter know of a randomised episode: ``"nominal"`` (the walls'
     mu the environment was made with, the plan's payload: what a robot without friction or mass
@@ -215,6 +225,9 @@ class EnvSettings:
         if self.expert_knowledge not in KNOWLEDGE:
             raise InvalidValueError("EnvSettings.expert_knowledge", self.expert_knowledge,
                                     f"be one of {', '.join(map(repr, KNOWLEDGE))}")
+        if self.replan not in REPLAN:
+            raise InvalidValueError("EnvSettings.replan", self.replan,
+                                    f"be one of {', '.join(map(repr, REPLAN))}")
         if self.mu is not None:
             self._number("mu", lambda mu: mu > 0, "be a positive friction coefficient (None: the terrain's)")
         for name in ("substeps", "solver_iterations"):
@@ -230,6 +243,7 @@ class EnvSettings:
                 ("residual_scale", lambda x: x > 0, "be positive [N]"),
                 ("force_tracking_gain", lambda x: 0 <= x <= 1, "be a fraction per step in [0, 1]"),
                 ("force_tracking_limit", lambda x: x >= 0, "be non-negative [N]"),
+                ("replan_time_limit", lambda x: x > 0, "be positive [s]"),
                 ("internal_scale", lambda x: x > 0, "be positive [N]"),
                 ("expert_min_normal_force", lambda x: 0 <= x <= high,
                  f"be in [0, normal_force_range[1] = {high}] [N]"),

@@ -79,9 +79,13 @@ from planner import (
     Hexapod,
     Stance,
     StanceMatrices,
+    StartPosture,
     Terrain,
     UnreachableError,
     project_forces,
+    replan_remaining,
+    rpy_from_rotation,
+    wall_of,
 )
 
 OBS_SIZE = 86
@@ -147,6 +151,16 @@ class TwoWallClimbEnv(gym.Env):
         self._controllers: dict[float, GaitController] = {}
         self.controller = self._controller(0.0)
         """The gait executor of the current episode (its footholds follow a randomised gap)."""
+        self.current_plan = plan
+        """The plan being executed, in the planner's coordinates: :attr:`plan` until a re-plan
+        (``replan="round"``) splices in new rounds."""
+        self.replans: list[dict] = []
+        """This episode's re-plans, each as ``info["replan"]`` reported it."""
+        first_lifts = [k for k in range(1, plan.n_instants)
+                       if plan.instant_round[k] != plan.instant_round[k - 1]]
+        self._round_starts = {self.controller.instant_start(k): int(plan.instant_round[k]) - 1
+                              for k in first_lifts}
+        self._walls = self.terrain   # the walls as the environment knows them (set_walls moves them)
         self.action_mapping = ActionMapping(settings.normal_force_range, settings.tangent_force_max)
         self._action_size = action_size(settings.action_mode)
         self.action_space = spaces.Box(-1.0, 1.0, (self._action_size,), np.float32)
@@ -226,6 +240,7 @@ class TwoWallClimbEnv(gym.Env):
         nominal_kp = np.tile(np.asarray(params.joint_stiffness, dtype=float), (N_LEGS, 1))
         self.sim.set_gains(kp=nominal_kp * (1.0 if scale is None else scale), kd=params.joint_damping)
         self.controller = self._controller(widen)
+        self.current_plan, self.replans, self._walls = self.plan, [], self.terrain
         self._expert_cache = (-1, None)
         try:
             q0 = self.controller.joint_angles(0)  # IK of the executed toes
@@ -415,6 +430,81 @@ class TwoWallClimbEnv(gym.Env):
                 return result.forces
         return None
 
+    # --- re-planning and disturbances ------------------------------------------------------
+
+    def _replan(self, done: int) -> dict:
+        """Plan the rounds after the first ``done`` again from the measured state, switch to the new
+        plan when one is found, and return the record ``info["replan"]`` reports.
+
+        The start is the measured body pose and each toe's measured foothold (where it stands,
+        :class:`~climb_env.gait.MeasuredFootholds`), moved back by a randomised gap's widening
+        into the planner's coordinates, on the region of its wall it stands on; the walls are
+        :meth:`set_walls`' if they moved, with the friction and payload ``expert_knowledge`` knows.
+        """
+        reading, widen = self._readout, self.sim.widen
+        walls = self._walls
+        if self.settings.expert_knowledge == "privileged" and self._drawn.get("mu") is not None:
+            walls = walls.with_mu(self._drawn["mu"])
+        planned = self.current_plan
+        k = self.controller.segment_at(self._step).instant
+        standing = np.where(np.isfinite(self._footholds.positions), self._footholds.positions,
+                            reading.toe_positions)
+        toes, regions = np.empty((N_LEGS, 3)), []
+        for leg in range(N_LEGS):
+            name = planned.instant_regions[k][leg]
+            normal = walls.region(name).normal if name in {r.name for r in walls.regions} else np.zeros(3)
+            toes[leg] = standing[leg] + widen * normal
+            region = walls.region_at(toes[leg], wall_of(leg), tol=5e-3)
+            regions.append(region.name if region is not None else name)
+        body = reading.body
+        record = {"round": done, "status": "", "reason": "", "time": 0.0, "posture_time": 0.0,
+                  "force_time": 0.0, "nodes": 0, "gap": float("inf"), "switched": False}
+        try:
+            start = StartPosture(body.position, rpy_from_rotation(body.rotation_body_to_world), toes,
+                                 tuple(regions))
+            result = replan_remaining(planned, done, start, terrain=walls, payload=self._known_payload,
+                                      time_limit=self.settings.replan_time_limit, hexapod=self.hexapod)
+        except (ValueError, UnreachableError) as err:  # a non-finite state, a region not on the walls
+            record.update(status="error", reason=f"the current plan is kept: {err}")
+            self.replans.append(record)
+            return record
+        record.update(status=str(result.status), reason=result.reason, time=result.total_time,
+                      posture_time=result.posture_time, force_time=result.force_time, nodes=result.nodes,
+                      gap=result.gap)
+        if result.found:
+            controller = GaitController(executed_plan(result.plan, widen, self.settings.foothold_margin),
+                                        self.hexapod, self.sim.control_dt, self.settings.timing,
+                                        self.settings.gravity_compensation)
+            controller.reset(self.controller.last_forces)
+            self.controller, self.current_plan = controller, result.plan
+            if self.settings.action_mode == "internal":
+                self._internal = InternalForces(controller.plan)
+            self._expert_cache = (-1, None)
+            record["switched"] = True
+        else:
+            record["reason"] = f"the current plan is kept: {result.reason}"
+        self.replans.append(record)
+        return record
+
+    def set_walls(self, terrain: Terrain) -> None:
+        """Move the walls mid-episode: the simulator's walls become ``terrain``'s (with the episode's
+        friction and wall gap). The robot keeps executing its plan; with ``replan="round"`` the next
+        re-plan plans on the new walls. The next :meth:`reset` restores the environment's walls."""
+        self._require_reset()
+        if not isinstance(terrain, Terrain):
+            raise TypeError(f"terrain must be a planner.Terrain, got {type(terrain).__name__}")
+        mu = self._drawn.get("mu")
+        self.sim.set_terrain(terrain if mu is None else terrain.with_mu(mu), widen=self.sim.widen)
+        self._walls = terrain if self.settings.mu is None else terrain.with_mu(self.settings.mu)
+
+    def push_body(self, force, seconds: float) -> None:
+        """Push the body with ``force`` (3,) [N, world frame] at its centre of mass for the next
+        ``seconds`` [s] of steps (a disturbance)."""
+        self._require_reset()
+        if not np.isfinite(seconds) or seconds < 0:
+            raise InvalidValueError("seconds", seconds, "be a non-negative duration [s]")
+        self.sim.push(force, int(round(seconds / self.sim.control_dt)))
+
     # --- stepping -------------------------------------------------------------------------
 
     def _require_reset(self) -> None:
@@ -425,6 +515,8 @@ class TwoWallClimbEnv(gym.Env):
         self._require_reset()
         values = self.action_mapping.decode(action, self._action_size)
         step, before = self._step, self._command
+        replanned = (self._replan(self._round_starts[step])
+                     if self.settings.replan == "round" and step in self._round_starts else None)
         command = self.controller.command(step)  # _upcoming() while the schedule lasts
         forces = self._forces_of(values, command)
         footholds = self._footholds.positions if self.settings.measured_footholds else None
@@ -454,6 +546,8 @@ class TwoWallClimbEnv(gym.Env):
                          self.hexapod.params.tau_max, s_mu)
         terminated, success, reason = self._get_termination(slip)
         info = self._info(cost, reward_info, s_mu, s_tau, reason=reason, success=success, slip=max(slip))
+        if replanned is not None:
+            info["replan"] = replanned
         # the servos' mechanical work in the step, |tau . dq| per joint (motoring and braking alike)
         moved = self._readout.joint_angles - angles_before
         info["energy"] = float(np.abs(self.sim.mean_torques * moved).sum())

@@ -172,6 +172,7 @@ class ClimbSim:
         self._torque_history: list[list[float]] = []
         self._joint_state_cache: tuple | None = None  # joint states after the last substep
         self._hold = None
+        self._push: list | None = None   # [force (3,) world frame [N], control steps left]
         self._walls: list[int] = []
         self.set_terrain(terrain)
 
@@ -296,6 +297,7 @@ class ClimbSim:
                                     "be non-negative [s]")
 
         self._remove_hold()
+        self._push = None
         pb.restoreState(self._clean_state, physicsClientId=c)
         self.sync()
         orientation = quaternion_from_matrix(rotation)
@@ -346,6 +348,16 @@ class ClimbSim:
         """Current servo set-points, (6, 3) [rad]."""
         return self._targets.reshape(N_LEGS, 3).copy()
 
+    def push(self, force, steps: int) -> None:
+        """Push the body with ``force`` (3,) [N, world frame] at its centre of mass during the next
+        ``steps`` control steps (a disturbance); :meth:`reset` ends a push."""
+        force = np.asarray(force, dtype=float)
+        if force.shape != (3,) or not np.all(np.isfinite(force)):
+            raise InvalidValueError("force", force, "be three finite numbers [N]")
+        if not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise InvalidValueError("steps", steps, "be a non-negative number of control steps")
+        self._push = [force.tolist(), int(steps)] if steps else None
+
     def _run_substeps(self, n: int) -> None:
         """``n`` physics substeps, each with the PD torque computed from the joint state before it.
 
@@ -361,7 +373,15 @@ class ClimbSim:
         torque_mode = pb.TORQUE_CONTROL
         history = self._torque_history
         states = self._joint_state_cache if self._joint_state_cache is not None else get_states(robot, ids, c)
+        push = self._push
+        if push is not None:
+            push[1] -= 1
+            if push[1] <= 0:
+                self._push = None
         for _ in range(n):
+            if push is not None:   # Bullet clears external forces after every stepSimulation
+                at = pb.getBasePositionAndOrientation(robot, physicsClientId=c)[0]
+                pb.applyExternalForce(robot, -1, push[0], at, pb.WORLD_FRAME, physicsClientId=c)
             tau = []
             for (kp, kd, target), state in zip(gains, states):
                 value = kp * (target - state[0]) - kd * state[1]

@@ -71,14 +71,14 @@ class RobustEpisode:
 
 
 def _episode(task: tuple) -> RobustEpisode:
-    scenario, agent, seed, s_mu, filter_options = task
+    scenario, agent, seed, s_mu, filter_options, env_options = task
     if agent.endswith("-expert"):
         knowledge = agent.removesuffix("-expert")
-        env = TwoWallClimbEnv(scenario, randomize=RANDOMIZATION, expert_knowledge=knowledge)
+        env = TwoWallClimbEnv(scenario, randomize=RANDOMIZATION, expert_knowledge=knowledge, **env_options)
         act = lambda _: env.expert_action()  # noqa: E731
         wrapped = env
     elif agent == "random-in-filter":
-        env = TwoWallClimbEnv(scenario)
+        env = TwoWallClimbEnv(scenario, **env_options)
         wrapped = SafetyFilter(env, s_mu=s_mu, **filter_options)
         rng = np.random.default_rng([0, seed])  # the proposals of agents.RandomAgent(seed=0)
         act = lambda _: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)  # noqa: E731
@@ -107,6 +107,8 @@ class RobustnessStudy:
     s_mu: float
     filter_options: dict = field(default_factory=dict)
     """The random agent's further :class:`~climb_env.SafetyFilter` keywords (its rate bound)."""
+    env_options: dict = field(default_factory=dict)
+    """Further environment keywords of every episode (``replan``)."""
 
     def table(self) -> str:
         """Markdown: per scenario and agent, the episodes, the feasible draws, how many of those
@@ -133,7 +135,7 @@ class RobustnessStudy:
         """Write ``robustness.json`` and ``robustness.md`` into ``folder``; returns the folder."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        data = {"s_mu": self.s_mu, "filter_options": self.filter_options,
+        data = {"s_mu": self.s_mu, "filter_options": self.filter_options, "env_options": self.env_options,
                 "randomization": asdict(RANDOMIZATION),
                 "episodes": [asdict(e) for e in self.episodes]}
         (folder / "robustness.json").write_text(json.dumps(data, indent=1))
@@ -144,18 +146,20 @@ class RobustnessStudy:
 def robustness_study(scenarios: Sequence[str], seeds: int = 20, agents: Sequence[str] = AGENTS,
                      s_mu: float = DEFAULT_S_MU, processes: int | None = None,
                      progress: bool = True, backend: Backend | None = None,
-                     filter_options: dict | None = None) -> RobustnessStudy:
+                     filter_options: dict | None = None, env_options: dict | None = None) -> RobustnessStudy:
     """Run ``seeds`` episodes (reset seeds 0 .. seeds-1) of each agent on each built-in scenario,
     over ``backend`` (default: local processes, ``processes`` of them); ``filter_options`` are
-    further keywords of the random agent's :class:`~climb_env.SafetyFilter` (``max_force_change``)."""
+    further keywords of the random agent's :class:`~climb_env.SafetyFilter` (``max_force_change``),
+    ``env_options`` of every episode's environment (``replan``)."""
     for scenario in scenarios:
         shipped_plan(scenario)  # an unknown name fails here, not in a worker
     unknown = sorted(set(agents) - set(AGENTS))
     if unknown:
         raise ValueError(f"unknown agents {unknown}; choose among {AGENTS}")
-    tasks = [(scenario, agent, seed, s_mu, dict(filter_options or {})) for scenario in scenarios
+    env_options = {k: v for k, v in (env_options or {}).items() if v is not None}
+    tasks = [(scenario, agent, seed, s_mu, dict(filter_options or {}), env_options) for scenario in scenarios
              for agent in agents for seed in range(seeds)]
     # each worker runs at most 8 episodes: PyBullet worlds leak a little
     results = parallel_map(_episode, tasks, backend or Backend(processes=processes), max_tasks_per_worker=8)
     episodes = list(tqdm(results, total=len(tasks), desc="episodes", disable=not progress))
-    return RobustnessStudy(tuple(episodes), s_mu, dict(filter_options or {}))
+    return RobustnessStudy(tuple(episodes), s_mu, dict(filter_options or {}), env_options)

@@ -28,6 +28,14 @@ def rotation_matrix(rpy) -> np.ndarray:
     return np.array(rotation_entries(roll, pitch, yaw))
 
 
+def rpy_from_rotation(rotation) -> np.ndarray:
+    """Roll, pitch, yaw (3,) [rad] of a rotation body->world (3, 3): the inverse of
+    :func:`rotation_matrix` for pitch within (-90, 90) deg."""
+    r = checked_array(rotation, (3, 3), "rotation")
+    return np.array([np.arctan2(r[2, 1], r[2, 2]), -np.arcsin(np.clip(r[2, 0], -1.0, 1.0)),
+                     np.arctan2(r[1, 0], r[0, 0])])
+
+
 def linearized_rotation(rpy) -> np.ndarray:
     """The paper's small-angle rotation (eq. 9): ``I + [Theta]_x`` for ``Theta = (alpha, beta, gamma)``."""
     roll, pitch, yaw = checked_array(rpy, (3,), "rpy")

@@ -14,6 +14,7 @@ from planner.posture.formulation import (
     TOES,
     Formulation,
     PostureWeights,
+    StartPosture,
     StepBounds,
     rounds_to_goal,
 )
@@ -22,6 +23,6 @@ from planner.posture.result import PosturePlan
 
 __all__ = [
     "COM", "Footholds", "Formulation", "METHODS", "PosturePlan", "PosturePlanner", "PostureSettings",
-    "PostureWeights", "ROUND_SIZE", "RPY", "SOLVERS", "StepBounds", "TOES", "nearest_footholds",
-    "nominal_stance", "rounds_to_goal",
+    "PostureWeights", "ROUND_SIZE", "RPY", "SOLVERS", "StartPosture", "StepBounds", "TOES",
+    "nearest_footholds", "nominal_stance", "rounds_to_goal",
 ]

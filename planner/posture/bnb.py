@@ -324,7 +324,23 @@ def propagate(form: Formulation, allowed: dict, boxes: dict, j: int, leg: int) -
     return True
 
 
-def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float) -> PosturePlan:
+def warm_node(form: Formulation, root: dict, regions) -> dict | None:
+    """The node that fixes each (round, toe) to the region a previous plan put it on (``regions``:
+    rounds 1..M, 6 names each), or None where that plan does not fit this problem's candidates."""
+    if len(regions) != form.rounds:
+        return None
+    index = {region.name: k for k, region in enumerate(form.regions)}
+    node = {}
+    for key in form.candidates:
+        r = index.get(regions[key[0] - 1][key[1]])
+        if r is None or r not in root[key]:
+            return None
+        node[key] = frozenset([r])
+    return node
+
+
+def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float,
+              warm_start: PosturePlan | None = None) -> PosturePlan:
     """Branch-and-bound over the region of each toe in each round, each node solved by Clarabel.
 
     A node allows each (round, toe) a subset of its candidate regions; its relaxation puts the toe
@@ -336,6 +352,9 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     within the step bounds; a subproblem reached again by fixing in another order is skipped. A
     plan is found when a node's relaxed toes all lie in allowed regions (its relaxation is then
     exact). Proven: the search stops when the best open bound is within ``rel_gap`` of the plan.
+
+    ``warm_start``, a previous plan of the problem (a re-plan's current plan), seeds the search
+    with its regions (:func:`warm_node`).
 
     What it costs on the obstacle scenario, 8 rounds (96 binaries): 42 node solves of ~5 ms each.
     Because the search is best-first, the first plan within 1 % comes near the end of the search
@@ -385,6 +404,13 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             best[:] = [cost, x, chosen]
             history.append((time.perf_counter() - start, cost))
 
+    if warm_start is not None and warm_start.found:
+        # The previous plan's regions, fixed: one relaxation that is exact, the first incumbent,
+        # so that every node it beats is pruned before it is solved.
+        node = warm_node(form, root, warm_start.regions[1:])
+        result = solver.solve(node) if node is not None else None
+        if result is not None:
+            record(result[0], result[1], node)
     counter = 0
     seen = {frozenset(root.items())}
     queue = [(-np.inf, counter, root, None)]

@@ -59,7 +59,7 @@ import scipy.sparse as sp
 from planner.errors import InvalidInputError
 from planner.legs import LEG_NAMES, MIRROR_LEG, N_LEGS, wall_of
 from planner.model.robot import HexapodParams
-from planner.model.rotation import linearized_rotation_rows
+from planner.model.rotation import linearized_rotation_rows, rotation_matrix
 from planner.posture.footholds import nearest_footholds
 from planner.status import Status
 from planner.terrain.walls import Terrain
@@ -237,8 +237,8 @@ def workspace_cones(rounds: int, centers: np.ndarray, q0: np.ndarray, interleave
             terms += [(round_index(soc.body_round, COM), -np.eye(3)),
                       (round_index(soc.body_round, RPY), -linearized_rotation_rows(v))]
             g[base:base + 3] = -v
-        else:
-            g[base:base + 3] = -q0[COM] - v
+        else:   # the start's body is a constant: its rotation exact
+            g[base:base + 3] = -q0[COM] - rotation_matrix(q0[RPY]) @ v
         for idx, block in terms:
             for a in range(3):
                 for b in range(3):
@@ -396,6 +396,7 @@ def clearance_rows(terrain: Terrain, params: HexapodParams, start_toes: np.ndarr
     """
     p = params
     hips = p.hip_positions()
+    start_rotation = rotation_matrix(q0[RPY])
 
     def bound_of(kind, n, d):
         if kind == "toe":
@@ -414,7 +415,7 @@ def clearance_rows(terrain: Terrain, params: HexapodParams, start_toes: np.ndarr
         h = hips[leg] if kind == "hip" else np.zeros(3)
         # n . (com + R(rpy) h) = n . (com + h + B rpy) under eq. 9
         if at == 0:
-            return np.zeros(0, int), np.zeros(0), bound - n @ (q0[COM] + h)
+            return np.zeros(0, int), np.zeros(0), bound - n @ (q0[COM] + start_rotation @ h)
         return (np.concatenate([round_index(at, COM), round_index(at, RPY)]),
                 np.concatenate([n, n @ linearized_rotation_rows(h)]), bound - n @ h)
 
@@ -456,6 +457,43 @@ def clearance_rows(terrain: Terrain, params: HexapodParams, start_toes: np.ndarr
     return ClearanceRows(matrix, rhs, owners, points, np.maximum(row_max - rhs, 0.0), kept)
 
 
+@dataclass(frozen=True, eq=False)
+class StartPosture:
+    """Round 0 given explicitly instead of the terrain's start: a re-plan from a measured state.
+
+    Attributes:
+        com: body centre of mass, (3,) [m].
+        rpy: body roll, pitch, yaw, (3,) [rad].
+        toes: where each toe stands, world frame, (6, 3) [m].
+        regions: the region each toe stands on, 6 names of the terrain's regions on its wall.
+    """
+
+    com: np.ndarray
+    rpy: np.ndarray
+    toes: np.ndarray
+    regions: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        for name, shape in (("com", (3,)), ("rpy", (3,)), ("toes", (N_LEGS, 3))):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != shape or not np.all(np.isfinite(value)):
+                raise InvalidInputError(f"StartPosture.{name} must be finite numbers of shape {shape}, got "
+                                        f"shape {value.shape}")
+            object.__setattr__(self, name, value.copy())
+        if len(self.regions) != N_LEGS:
+            raise InvalidInputError(f"StartPosture.regions must name 6 regions, got {len(self.regions)}")
+        object.__setattr__(self, "regions", tuple(str(r) for r in self.regions))
+
+    def check_on(self, terrain: Terrain) -> None:
+        """Raise :class:`InvalidInputError` unless each region is one of ``terrain``'s on its toe's wall."""
+        names = {r.name: r.wall for r in terrain.regions}
+        for leg, name in enumerate(self.regions):
+            if names.get(name) != wall_of(leg):
+                raise InvalidInputError(f"StartPosture: leg {LEG_NAMES[leg]} stands on {name!r}, which is "
+                                        f"not a region of the {wall_of(leg)} wall of {terrain.name!r} "
+                                        f"({sorted(n for n, w in names.items() if w == wall_of(leg))})")
+
+
 # --- the problem every backend solves -----------------------------------------------------------
 
 
@@ -468,18 +506,30 @@ class Formulation:
     """
 
     def __init__(self, terrain: Terrain, rounds: int, params: HexapodParams, steps: StepBounds,
-                 weights: PostureWeights, interleaved: bool = False) -> None:
+                 weights: PostureWeights, interleaved: bool = False,
+                 start: StartPosture | None = None) -> None:
         self.terrain, self.rounds, self.params = terrain, rounds, params
         self.steps, self.weights, self.interleaved = steps, weights, interleaved
         self.n = ROUND_SIZE * rounds
         """Continuous variables."""
         self.centers = params.workspace_centers()
         self.radius = params.workspace_radius
-        start = nearest_footholds(terrain, terrain.start_com, np.zeros(3), params)
+        self.given_start = start is not None
+        """Whether round 0 was given (:class:`StartPosture`) rather than the terrain's start."""
+        if start is None:
+            start = nearest_footholds(terrain, terrain.start_com, np.zeros(3), params)
+            self.start_toes, self.start_regions = start.toes, start.regions
+            self.start_distances = start.distances
+            start_com, start_rpy = terrain.start_com, np.zeros(3)
+        else:
+            start.check_on(terrain)
+            start_com, start_rpy = start.com, start.rpy
+            self.start_toes, self.start_regions = start.toes, start.regions
+            centres = start_com + self.centers @ rotation_matrix(start_rpy).T
+            self.start_distances = np.linalg.norm(start.toes - centres, axis=1)
         goal = nearest_footholds(terrain, terrain.goal_com, terrain.goal_rpy, params)
-        self.start_toes, self.start_regions, self.start_distances = start.toes, start.regions, start.distances
         self.goal_toes, self.goal_regions = goal.toes, goal.regions
-        self.q0 = np.concatenate([terrain.start_com, np.zeros(3), self.start_toes.ravel()])
+        self.q0 = np.concatenate([start_com, start_rpy, self.start_toes.ravel()])
         """Round 0, the start posture, (24,)."""
         self.goal = np.concatenate([terrain.goal_com, terrain.goal_rpy, self.goal_toes.ravel()])
         """The goal posture the cost pulls the last round to, (24,)."""
@@ -515,7 +565,8 @@ class Formulation:
         """
         flip = np.array([-1.0, 1.0, 1.0])
         t = self.terrain
-        if abs(t.start_com[0]) > tol or abs(t.goal_com[0]) > tol or np.any(np.abs(t.goal_rpy[1:]) > tol):
+        if (abs(self.q0[0]) > tol or np.any(np.abs(self.q0[4:6]) > tol) or abs(t.goal_com[0]) > tol
+                or np.any(np.abs(t.goal_rpy[1:]) > tol)):
             return False
         centers = self.centers
         if any(np.max(np.abs(centers[MIRROR_LEG[i]] - flip * centers[i])) > tol for i in range(N_LEGS)):
@@ -565,8 +616,9 @@ class Formulation:
 
     def precheck(self) -> tuple[Status, str] | None:
         """``(status, reason)`` when the problem cannot have a plan, else None."""
-        far = np.flatnonzero(self.start_distances > self.radius + 1e-9)
-        if far.size:
+        # A given start (measured) stands where it stands: only the terrain's start is checked.
+        far = np.flatnonzero(self.start_distances > self.radius + 1e-9) if not self.given_start else []
+        if len(far):
             legs = ", ".join(f"{LEG_NAMES[i]} ({self.start_distances[i]:.3f} m)" for i in far)
             return (Status.NO_CONTACT,
                     f"at the start posture no contact region is within the workspace "
@@ -578,6 +630,8 @@ class Formulation:
                         f"round {j}: no region of the {wall_of(leg)} wall is within leg "
                         f"{LEG_NAMES[leg]}'s step bounds from its start toe while keeping the leg "
                         "clear of obstacles; add regions or rounds")
+        if self.given_start:   # a re-plan: the goal is a cost, the plan gets as near as it can
+            return None
         step = self.steps.per_round()
         needed = np.abs(self.goal - self.q0) / step
         worst = int(np.argmax(needed))

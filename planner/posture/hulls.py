@@ -52,12 +52,27 @@ def hull_3d(points: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarr
     return a, np.array([r[1] for r in rows.values()])
 
 
+_HULLS: dict[tuple, tuple] = {}
+"""Hulls already computed, by the regions' geometry: a re-plan on the same walls (the environment's,
+every round) does not compute them again (a 3-D hull costs ~20 ms)."""
+
+
 def region_hull(regions: list[ContactRegion]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The convex hull of the union of some regions of one wall as ``(C, d, E, f)``: C p <= d, E p = f.
 
     This is the tightest convex relaxation of "the toe lies in one of these regions" for one toe
     in one round (the projection of the disjunctive hull formulation).
     """
+    key = tuple((r.vertices.tobytes(), r.vertices.shape, r.normal.tobytes()) for r in regions)
+    hull = _HULLS.get(key)
+    if hull is None:
+        if len(_HULLS) > 4096:
+            _HULLS.clear()
+        hull = _HULLS[key] = _region_hull(regions)
+    return hull
+
+
+def _region_hull(regions: list[ContactRegion]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if len(regions) == 1:
         a, b = regions[0].halfspaces()
         n, d = regions[0].plane()

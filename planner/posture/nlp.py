@@ -20,7 +20,7 @@ import numpy as np
 
 from planner.errors import SolverUnavailableError
 from planner.legs import N_LEGS
-from planner.model.rotation import rotation_entries
+from planner.model.rotation import rotation_entries, rotation_matrix
 from planner.posture.formulation import COM, RPY, Formulation
 from planner.posture.result import PosturePlan, found_plan, not_found_plan, region_choice_from_names
 from planner.status import Status
@@ -70,7 +70,7 @@ def solve_nlp(form: Formulation, assignment, guess: PosturePlan | None, time_lim
             rpy = x[form.index(soc.body_round, RPY).tolist()]
             hip = com + _rotation(rpy) @ ca.DM(form.centers[soc.leg])
         else:
-            hip = ca.DM(form.q0[COM] + form.centers[soc.leg])
+            hip = ca.DM(form.q0[COM] + rotation_matrix(form.q0[RPY]) @ form.centers[soc.leg])
         d = toe - hip
         constraints.append(ca.dot(d, d))
         lower.append(-np.inf)

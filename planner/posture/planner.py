@@ -31,7 +31,7 @@ import numpy as np
 from planner.errors import InvalidInputError
 from planner.model.robot import HexapodParams
 from planner.posture.bnb import solve_bnb
-from planner.posture.formulation import Formulation, PostureWeights, StepBounds
+from planner.posture.formulation import Formulation, PostureWeights, StartPosture, StepBounds
 from planner.posture.gurobi import solve_gurobi
 from planner.posture.nlp import solve_nlp
 from planner.posture.result import PosturePlan, not_found_plan, region_choice_from_names
@@ -120,17 +120,20 @@ class PosturePlanner:
         self.params = params if params is not None else HexapodParams()
         self.settings = settings if settings is not None else PostureSettings()
 
-    def formulation(self, terrain: Terrain, rounds: int) -> Formulation:
-        """The problem as data (what every backend solves)."""
+    def formulation(self, terrain: Terrain, rounds: int, start: StartPosture | None = None) -> Formulation:
+        """The problem as data (what every backend solves); ``start``: round 0 given (default: the
+        terrain's start with the toes at their nearest footholds)."""
         if not isinstance(terrain, Terrain):
             raise InvalidInputError(f"terrain must be a planner.Terrain, got {type(terrain).__name__}")
         if not isinstance(rounds, (int, np.integer)) or isinstance(rounds, bool) or rounds < 1:
             raise InvalidInputError(f"rounds must be a positive integer, got {rounds!r}")
         s = self.settings
-        return Formulation(terrain, int(rounds), self.params, s.steps, s.weights, s.interleaved)
+        if start is not None and not isinstance(start, StartPosture):
+            raise InvalidInputError(f"start must be a StartPosture, got {type(start).__name__}")
+        return Formulation(terrain, int(rounds), self.params, s.steps, s.weights, s.interleaved, start)
 
     def plan(self, terrain: Terrain, rounds: int, assignment=None,
-             warm_start: PosturePlan | None = None) -> PosturePlan:
+             warm_start: PosturePlan | None = None, start: StartPosture | None = None) -> PosturePlan:
         """Plan ``rounds`` postures on ``terrain``.
 
         Args:
@@ -138,27 +141,29 @@ class PosturePlanner:
             rounds: M, the number of rounds to plan.
             assignment: for the NLP, the region name of each toe in rounds 1..M, M tuples of 6.
             warm_start: a previous plan of the same problem used as the MICP's first incumbent
-                (SCIP, Gurobi) or the NLP's initial guess.
+                (SCIP, Gurobi; the branch-and-bound takes its regions) or the NLP's initial guess.
+            start: round 0 given, e.g. measured (default: the terrain's start).
         """
-        start = time.perf_counter()
+        began = time.perf_counter()
         s = self.settings
-        form = self.formulation(terrain, rounds)
+        form = self.formulation(terrain, rounds, start)
         if s.method == "nlp" and assignment is not None:
             region_choice_from_names(form, assignment)  # misuse raises before any check or solve
         blocked = form.precheck()
         if blocked is not None:
-            return not_found_plan(form, blocked[0], blocked[1], s.method, s.solver, start)
+            return not_found_plan(form, blocked[0], blocked[1], s.method, s.solver, began)
         if s.method == "nlp":
             if assignment is None:
-                micp = PosturePlanner(self.params, s.replace(method="micp")).plan(terrain, rounds)
+                micp = PosturePlanner(self.params, s.replace(method="micp")).plan(terrain, rounds,
+                                                                                  start=start)
                 if not micp.found:
                     return micp
                 assignment, guess = micp.regions[1:], micp
             else:
                 guess = warm_start
-            return solve_nlp(form, assignment, guess, s.time_limit, start)
+            return solve_nlp(form, assignment, guess, s.time_limit, began)
         if s.solver == "scip":
-            return solve_scip(form, s.rel_gap, s.time_limit, warm_start, start)
+            return solve_scip(form, s.rel_gap, s.time_limit, warm_start, began)
         if s.solver == "gurobi":
-            return solve_gurobi(form, s.rel_gap, s.time_limit, warm_start, start)
-        return solve_bnb(form, s.rel_gap, s.time_limit, start)
+            return solve_gurobi(form, s.rel_gap, s.time_limit, warm_start, began)
+        return solve_bnb(form, s.rel_gap, s.time_limit, began, warm_start)

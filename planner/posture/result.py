@@ -98,6 +98,18 @@ def found_plan(form: Formulation, x: np.ndarray, choice: dict[tuple[int, int], i
         goal_toes=form.goal_toes, time_to_first=time_to_first, nodes=nodes)
 
 
+def given_plan(com: np.ndarray, rpy: np.ndarray, toes: np.ndarray, regions,
+               goal_toes: np.ndarray) -> PosturePlan:
+    """A plan that was not solved for here (a warm start made of a previous plan's rounds): found,
+    its status ``FEASIBLE``, its cost and sizes unknown."""
+    return PosturePlan(
+        found=True, status=Status.FEASIBLE, reason="given", method="micp", solver="given", cost=float("nan"),
+        gap=float("inf"), solve_time=0.0, n_continuous=0, n_binary=0, n_constraints=0,
+        com=np.asarray(com, dtype=float), rpy=np.asarray(rpy, dtype=float),
+        toes=np.asarray(toes, dtype=float),
+        regions=tuple(tuple(r) for r in regions), goal_toes=np.asarray(goal_toes, dtype=float))
+
+
 def region_choice_from_names(form: Formulation, assignment) -> dict[tuple[int, int], int]:
     """{(round, leg): region index} from M tuples of six region names; checks each name's wall."""
     if len(assignment) != form.rounds or any(len(row) != N_LEGS for row in assignment):

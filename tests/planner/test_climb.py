@@ -7,10 +7,12 @@ from planner import (
     Hexapod,
     InvalidInputError,
     PostureSettings,
+    StartPosture,
     Status,
     gait_instants,
     plan_climb,
     replan_forces,
+    replan_remaining,
     rotation_matrix,
     scenarios,
 )
@@ -144,3 +146,34 @@ def test_the_first_rounds_of_a_plan_are_a_plan():
     assert first.regions == plan.regions[:2]
     with pytest.raises(InvalidInputError, match="rounds"):
         plan.first_rounds(3)
+
+
+def test_a_replan_from_where_the_plan_stands_keeps_the_executed_rounds_and_the_schedule():
+    """Re-planning rounds 3..5 of a 5-round climb from its own round-2 posture, moved 1 cm: the
+    first two rounds' instants are the plan's, the schedule has the same instants, the new rounds
+    start at the given posture and every instant has safe forces."""
+    plan = plan_climb(scenarios.parallel(climb=0.4), 5)
+    start = StartPosture(plan.com[2] + [0.0, 0.01, -0.01], plan.rpy[2], plan.toes[2], plan.regions[2])
+    result = replan_remaining(plan, 2, start)
+    assert result.found and result.rounds == 3, result.reason
+    new = result.plan
+    assert new.found and new.rounds == plan.rounds and new.n_instants == plan.n_instants
+    assert new.instant_kind == plan.instant_kind and np.array_equal(new.instant_leg, plan.instant_leg)
+    assert np.array_equal(new.instant_round, plan.instant_round)
+    executed = plan.instant_round <= 2
+    assert np.array_equal(new.instant_com[executed], plan.instant_com[executed])
+    assert np.allclose(new.com[2], start.com) and np.allclose(new.toes[2], start.toes)
+    assert np.all(new.s_mu[~executed] >= new.force_settings.s_mu - 1e-6)
+    # The last posture aims where the old plan ends.
+    assert np.linalg.norm(new.com[-1] - plan.com[-1]) < 0.02
+
+
+def test_a_replan_that_finds_nothing_says_why():
+    plan = plan_climb(scenarios.parallel(climb=0.3), 3)
+    far = StartPosture(plan.com[1] + [0.0, 0.0, 0.0], plan.rpy[1], plan.toes[1], plan.regions[1])
+    walls = scenarios.parallel(gap=2.0)   # the walls moved out of reach
+    result = replan_remaining(plan, 1, far, terrain=walls)
+    assert not result.found and result.plan is None
+    assert result.status in (Status.INFEASIBLE, Status.NO_CONTACT) and "posture planner" in result.reason
+    with pytest.raises(InvalidInputError, match="done"):
+        replan_remaining(plan, 3, far)

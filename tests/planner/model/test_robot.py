@@ -2,7 +2,13 @@ import numpy as np
 import pytest
 
 from planner import Hexapod, HexapodParams, InvalidInputError, UnreachableError
-from planner.model import limb_stiffness, linearized_rotation, linearized_rotation_rows, rotation_matrix
+from planner.model import (
+    limb_stiffness,
+    linearized_rotation,
+    linearized_rotation_rows,
+    rotation_matrix,
+    rpy_from_rotation,
+)
 
 
 def random_joint_angles(rng, n):
@@ -181,3 +187,9 @@ def test_gravity_torques_are_minus_the_gradient_of_the_legs_potential_energy(rng
             numeric[leg, joint] = -(energy(q + step) - energy(q - step)) / (2 * eps)
     np.testing.assert_allclose(hexapod.gravity_torques(q, rotation), numeric, atol=1e-8)
     assert sum(masses) == pytest.approx(p.leg_mass)
+
+
+def test_rpy_from_rotation_inverts_the_rotation(rng):
+    for _ in range(500):
+        rpy = rng.uniform(-1.5, 1.5, size=3) * [2.0, 1.0, 2.0]
+        np.testing.assert_allclose(rpy_from_rotation(rotation_matrix(rpy)), rpy, atol=1e-9)

@@ -1,5 +1,7 @@
 """Facts about the posture planner: plans satisfy constraints A-D, solvers agree, failures explain."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from planner import (
     PosturePlanner,
     PostureSettings,
     SolverUnavailableError,
+    StartPosture,
     Status,
     StepBounds,
     Terrain,
@@ -38,14 +41,19 @@ def _moved(terrain: Terrain, start_z: float, climb: float) -> Terrain:
     return Terrain(terrain.name, terrain.regions, terrain.boxes, start, goal, terrain.goal_rpy)
 
 
-def _check_plan(terrain: Terrain, plan, planner: PosturePlanner, rotation=linearized_rotation):
-    """Every constraint of the posture problem, checked from the plan alone."""
+def _check_plan(terrain: Terrain, plan, planner: PosturePlanner, rotation=linearized_rotation, start=None):
+    """Every constraint of the posture problem, checked from the plan alone (from ``start``, a
+    :class:`StartPosture`, when given)."""
     assert plan.found, plan.reason
     params, steps = planner.params, planner.settings.steps
     centers, radius = params.workspace_centers(), params.workspace_radius
     m = plan.rounds
-    assert np.allclose(plan.com[0], terrain.start_com) and np.allclose(plan.rpy[0], 0.0)
-    for j in range(m + 1):
+    if start is None:
+        assert np.allclose(plan.com[0], terrain.start_com) and np.allclose(plan.rpy[0], 0.0)
+    else:
+        assert np.allclose(plan.com[0], start.com) and np.allclose(plan.rpy[0], start.rpy)
+        assert np.allclose(plan.toes[0], start.toes) and plan.regions[0] == start.regions
+    for j in range(0 if start is None else 1, m + 1):
         for leg in range(6):
             region = terrain.region(plan.regions[j][leg])
             assert region.wall == ("left" if leg < 3 else "right")
@@ -169,6 +177,61 @@ def test_a_warm_start_keeps_the_optimum():
     cold = planner.plan(terrain, 2)
     warm = planner.plan(terrain, 2, warm_start=cold)
     assert warm.cost == pytest.approx(cold.cost, rel=1e-4)
+
+
+def _start_of(plan, j: int, shift=(0.0, 0.0, 0.0), tilt=(0.0, 0.0, 0.0)) -> StartPosture:
+    """Round ``j`` of ``plan`` as a given start, its body moved by ``shift`` [m] and turned by
+    ``tilt`` [rad]."""
+    return StartPosture(plan.com[j] + shift, plan.rpy[j] + tilt, plan.toes[j], plan.regions[j])
+
+
+def test_the_terrain_start_given_explicitly_is_the_same_problem():
+    terrain, planner = scenarios.steps(), PosturePlanner()
+    default = planner.plan(terrain, 6)
+    given = planner.plan(terrain, 6, start=_start_of(default, 0))
+    assert given.cost == pytest.approx(default.cost, rel=1e-6)
+    assert given.regions == default.regions
+
+
+def test_a_plan_from_a_given_start_meets_every_constraint_and_beats_the_rest_of_the_old_plan():
+    """From round 2 of a plan, displaced and turned, the planner keeps every constraint; from
+    round 2 as planned, the old plan's rounds 3.. are a plan of the problem: the optimum is no dearer."""
+    terrain, planner = scenarios.steps(), PosturePlanner()
+    plan = planner.plan(terrain, 6)
+    start = _start_of(plan, 2, shift=(0.004, -0.01, -0.015), tilt=(0.02, -0.01, 0.03))
+    moved = planner.plan(terrain, 4, start=start)
+    _check_plan(terrain, moved, planner, start=start)
+    aim = Terrain(terrain.name, terrain.regions, terrain.boxes, terrain.start_com, plan.com[-1], plan.rpy[-1])
+    rest = planner.formulation(aim, 4, _start_of(plan, 2))
+    again = planner.plan(aim, 4, start=_start_of(plan, 2))
+    assert again.cost <= rest.cost_of(rest.vector_of(plan.com[2:], plan.rpy[2:], plan.toes[2:])) + 1e-6
+
+
+def test_a_warm_start_gives_the_branch_and_bound_a_plan_before_its_search():
+    """With no time to search, the warm start's regions are still a plan (one relaxation); a cold
+    search has none."""
+    terrain = scenarios.steps()
+    plan = PosturePlanner().plan(terrain, 6)
+    hurried = planner_with(time_limit=1e-9)
+    start = _start_of(plan, 2, shift=(0.0, 0.005, -0.01))
+    # rounds 2..6 of the plan seed the 4-round re-plan from (a displaced) round 2
+    warm_start = dataclasses.replace(plan, com=plan.com[2:], rpy=plan.rpy[2:], toes=plan.toes[2:],
+                                     regions=plan.regions[2:])
+    warm = hurried.plan(terrain, 4, warm_start=warm_start, start=start)
+    cold = hurried.plan(terrain, 4, start=start)
+    assert warm.found and warm.status == Status.FEASIBLE and warm.regions[1:] == plan.regions[3:]
+    _check_plan(terrain, warm, hurried, start=start)
+    assert not cold.found and cold.status == Status.TIME_LIMIT
+
+
+def test_a_start_on_a_region_of_the_other_wall_is_refused():
+    terrain, planner = scenarios.parallel(climb=0.1), PosturePlanner()
+    plan = planner.plan(terrain, 1)
+    regions = ("right",) + plan.regions[0][1:]
+    with pytest.raises(InvalidInputError, match="LF stands on 'right'"):
+        planner.plan(terrain, 1, start=StartPosture(plan.com[0], plan.rpy[0], plan.toes[0], regions))
+    with pytest.raises(InvalidInputError, match="toes"):
+        StartPosture(plan.com[0], plan.rpy[0], plan.toes[0, :5], plan.regions[0])
 
 
 def test_bad_input_raises_with_what_to_change():

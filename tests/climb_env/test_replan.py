@@ -1,0 +1,101 @@
+"""Facts about online re-planning (``replan="round"``): the remaining rounds are planned again at
+every round boundary from the measured state, and the expert recovers where a fixed plan cannot."""
+
+import numpy as np
+import pytest
+
+from climb_env import TwoWallClimbEnv, shipped_plan
+from planner import scenarios
+
+
+def _climb(env: TwoWallClimbEnv, disturb=None) -> tuple[dict, list[tuple[int, dict]]]:
+    """The expert's episode; ``disturb(env, step)`` runs before each step. Returns the last info
+    and the (step, info["replan"]) of every step that re-planned."""
+    env.reset(seed=0)
+    replans, step = [], 0
+    while True:
+        if disturb is not None:
+            disturb(env, step)
+        _, _, terminated, truncated, info = env.step(env.expert_action())
+        if "replan" in info:
+            replans.append((step, info["replan"]))
+        step += 1
+        if terminated or truncated:
+            return info, replans
+
+
+def test_replanning_reports_each_round_boundary_and_the_expert_still_climbs():
+    plan = shipped_plan("parallel").first_rounds(3)
+    env = TwoWallClimbEnv(plan=plan, replan="round")
+    info, replans = _climb(env)
+    assert info["is_success"], info.get("termination_reason")
+    starts = [env.controller.instant_start(k) for k in range(1, plan.n_instants)
+              if plan.instant_round[k] != plan.instant_round[k - 1]]
+    assert [step for step, _ in replans] == starts and len(starts) == 2
+    for _, record in replans:
+        assert record["switched"] and record["status"] in ("optimal", "feasible")
+        assert 0 < record["posture_time"] <= record["time"] and record["nodes"] >= 1
+    assert env.replans == [record for _, record in replans]
+    assert env.current_plan is not env.plan and env.current_plan.rounds == plan.rounds
+    env.close()
+    fixed = TwoWallClimbEnv(plan=plan)
+    info, replans = _climb(fixed)
+    assert info["is_success"] and not replans and fixed.current_plan is fixed.plan
+    fixed.close()
+
+
+@pytest.mark.parametrize("bottom", [0.80, 0.70])
+def test_when_the_step_moves_the_replanning_expert_climbs_and_the_fixed_one_does_not(bottom):
+    """The step moves 5 cm (up, or down) while the robot climbs the wall below it: the fixed plan
+    puts toes where the step was and slides off; the re-planning expert plans on the moved step."""
+    moved = scenarios.steps(bottom=bottom)
+
+    def move_the_step(env, step):
+        if step == 400:   # round 2 of 6; the toes reach the step in round 4
+            env.set_walls(moved)
+
+    outcomes = {}
+    for replan in ("round", None):
+        env = TwoWallClimbEnv("steps", replan=replan)
+        info, replans = _climb(env, move_the_step)
+        outcomes[replan] = info
+        if replan:
+            assert len(replans) == 5 and all(record["switched"] for _, record in replans)
+            assert any(name == "left step" for name in env.current_plan.regions[4])
+        env.close()
+    assert outcomes["round"]["is_success"], outcomes["round"].get("termination_reason")
+    assert not outcomes[None]["is_success"]
+    assert outcomes[None]["termination_reason"].startswith(("slip", "fall"))
+
+
+def test_a_failed_replan_keeps_the_current_plan_and_says_why():
+    """Walls moved out of reach at a round boundary: no postures; the plan is kept, the reason is
+    in info, and the episode ends with its reason rather than an exception."""
+    plan = shipped_plan("parallel").first_rounds(2)
+    env = TwoWallClimbEnv(plan=plan, replan="round")
+    boundary = next(env.controller.instant_start(k) for k in range(1, plan.n_instants)
+                    if plan.instant_round[k] == 2)
+
+    def move_the_walls_away(env, step):
+        if step == boundary:
+            env.set_walls(scenarios.parallel(gap=2.0))
+
+    info, replans = _climb(env, move_the_walls_away)
+    (step, record), = replans
+    assert step == boundary and not record["switched"]
+    assert record["reason"].startswith("the current plan is kept: posture planner")
+    assert env.current_plan is env.plan
+    assert not info["is_success"] and info["termination_reason"]
+    env.close()
+
+
+def test_bad_replan_settings_are_refused():
+    with pytest.raises(ValueError, match="replan"):
+        TwoWallClimbEnv("parallel", replan="always")
+    with pytest.raises(ValueError, match="replan_time_limit"):
+        TwoWallClimbEnv("parallel", replan="round", replan_time_limit=0.0)
+    env = TwoWallClimbEnv("parallel")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="force"):
+        env.push_body([0.0, np.nan, 0.0], 0.1)
+    env.close()
