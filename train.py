@@ -378,7 +378,8 @@ def run_sweep(args: argparse.Namespace) -> None:
         grid[key.replace("-", "_")] = [yaml.safe_load(v) for v in values.split(",")]
     rows = sweep(replace(_rl_config(args), progress_bar=False), grid, backend_from(args))
     print(sweep_table(rows))
-    print(f"written: {args.run_dir / 'sweep.md'}, {args.run_dir / 'sweep.json'}")
+    written = (args.run_dir / name for name in ("sweep.md", "sweep.json", "curves.png"))
+    print(f"written: {', '.join(map(str, written))}")
 
 
 def run_evaluate(args: argparse.Namespace) -> None:

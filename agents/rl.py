@@ -29,7 +29,9 @@ def is_fall(info: dict, terminated: bool) -> bool:
 class SafetyMonitor(BaseCallback):
     """Counts falls, episodes, steps with cost and filter corrections during training.
 
-    The totals are in :attr:`totals` and logged to tensorboard under ``safety/``.
+    The totals are in :attr:`totals` and logged to tensorboard under ``safety/``; every finished
+    episode is in :attr:`episode_log` as (environment steps so far, success, fall), the data of a
+    learning curve (:mod:`agents.curves`).
     """
 
     def __init__(self, verbose: int = 0) -> None:
@@ -37,6 +39,7 @@ class SafetyMonitor(BaseCallback):
         self.totals = {"steps": 0, "episodes": 0, "falls": 0, "successes": 0, "cost_steps": 0,
                        "filter_infeasible_steps": 0, "filter_correction_sum": 0.0}
         self.fall_reasons: dict[str, int] = {}
+        self.episode_log: list[tuple[int, bool, bool]] = []
 
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
@@ -50,6 +53,8 @@ class SafetyMonitor(BaseCallback):
             if done:
                 totals["episodes"] += 1
                 totals["successes"] += int(bool(info.get("is_success", False)))
+                self.episode_log.append((totals["steps"], bool(info.get("is_success", False)),
+                                         is_fall(info, True)))
                 if is_fall(info, True):
                     totals["falls"] += 1
                     reason = str(info.get("termination_reason", "unknown"))
@@ -63,6 +68,7 @@ class SafetyMonitor(BaseCallback):
         steps = max(totals["steps"], 1)
         totals["mean_filter_correction"] = totals.pop("filter_correction_sum") / steps
         totals["fall_reasons"] = dict(self.fall_reasons)
+        totals["episode_log"] = [list(entry) for entry in self.episode_log]
         return totals
 
 

@@ -7,7 +7,8 @@ each trial in its own folder under ``base.run_dir``, and sums up what each trial
 (falls, successes, steps with cost). Trials run over local processes (one after the other when each
 uses several environments, ``n_envs > 1``, already in processes of their own) or, with
 ``backend="ray"``, as a Ray Tune experiment (one trial per grid point, ``n_envs`` CPUs each, on a
-local Ray or a cluster), the same trainings either way.
+local Ray or a cluster), the same trainings either way. The trials that differ only in their seed
+are one configuration: ``curves.png`` plots its learning curves over its seeds (:mod:`agents.curves`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import fields, replace
 from pathlib import Path
 
+from agents.curves import plot_learning_curves
 from agents.envs import EnvConfig
 from agents.rl import RLConfig, train_rl
 from planner import Backend, parallel_map, start_ray
@@ -64,8 +66,8 @@ def _tune_trial(params: dict, trials: list) -> None:   # a Ray Tune function tra
 
 
 def sweep(base: RLConfig, grid: Mapping[str, Sequence], backend: Backend | None = None) -> list[dict]:
-    """Train every trial of :func:`trial_configs` and write ``sweep.json`` and ``sweep.md`` into
-    ``base.run_dir``; returns one row per trial in the grid's order."""
+    """Train every trial of :func:`trial_configs` and write ``sweep.json``, ``sweep.md`` and the
+    learning curves ``curves.png`` into ``base.run_dir``; returns one row per trial in the grid's order."""
     trials = trial_configs(base, grid)
     backend = backend or Backend()
     if backend.name == "ray":
@@ -78,6 +80,11 @@ def sweep(base: RLConfig, grid: Mapping[str, Sequence], backend: Backend | None 
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "sweep.json").write_text(json.dumps(rows, indent=1))
     (folder / "sweep.md").write_text(sweep_table(rows) + "\n")
+    configurations: dict[str, list[str]] = {}
+    for name, config in trials:
+        label = ",".join(p for p in name.split(",") if not p.startswith("seed=")) or config.algorithm
+        configurations.setdefault(label, []).append(config.run_dir)
+    plot_learning_curves(configurations, base.total_timesteps, folder / "curves.png")
     return rows
 
 

@@ -69,6 +69,8 @@ def region_hull(regions: list[ContactRegion]) -> tuple[np.ndarray, np.ndarray, n
         if len(_HULLS) > 4096:
             _HULLS.clear()
         hull = _HULLS[key] = _region_hull(regions)
+        for array in hull:   # shared by every later caller: nobody may change it
+            array.flags.writeable = False
     return hull
 
 

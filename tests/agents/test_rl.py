@@ -20,6 +20,10 @@ def test_ppo_with_the_filter_in_subprocesses_logs_checkpoints_and_counts_falls(t
     saved = json.loads((tmp_path / "training.json").read_text())
     assert saved["training_safety"]["falls"] == result.safety["falls"]
     assert saved["config"]["env"]["safety_filter"] is True
+    # the learning curve's data: every episode once, in order, with the totals' successes and falls
+    log = np.array(saved["training_safety"]["episode_log"]).reshape(-1, 3)
+    assert len(log) == result.safety["episodes"] and np.all(np.diff(log[:, 0]) >= 0)
+    assert log[:, 1].sum() == result.safety["successes"] and log[:, 2].sum() == result.safety["falls"]
 
 
 def test_sac_trains_and_reloads(tmp_path, short):

@@ -89,6 +89,29 @@ def test_a_failed_replan_keeps_the_current_plan_and_says_why():
     env.close()
 
 
+def test_a_push_moves_the_body_along_it_and_the_walls_push_back():
+    """A push F on the braced body (0.2 s, six toes down): the body gives way along F (the legs are
+    springs), and the walls' forces on the toes change against F."""
+    push = np.array([0.0, 25.0, -10.0])
+    runs = []
+    for force in (np.zeros(3), push):
+        env = TwoWallClimbEnv("parallel")
+        env.reset(seed=0)
+        env.push_body(force, 2.0)
+        walls, body = [], []
+        for _ in range(6):   # the first leg is still unloading: every toe holds
+            env.step(env.expert_action())
+            walls.append(env.measured_contact_forces().sum(axis=0))
+            body.append(env.measured_stance().com)
+        runs.append((np.array(walls), np.array(body)))
+        env.close()
+    along = push / np.linalg.norm(push)
+    moved = (runs[1][1][-1] - runs[0][1][-1]) @ along
+    pushed_back = (runs[1][0] - runs[0][0]).mean(axis=0) @ along
+    assert moved > 5e-3, f"the body moved {moved * 1e3:.1f} mm along the push"
+    assert pushed_back < -0.5 * np.linalg.norm(push), f"the walls changed by {pushed_back:.1f} N along it"
+
+
 def test_bad_replan_settings_are_refused():
     with pytest.raises(ValueError, match="replan"):
         TwoWallClimbEnv("parallel", replan="always")
