@@ -254,15 +254,16 @@ class GaitController:
             if phase in ("approach", "preload"):
                 normals[swing] = plan.normals[k + 1, swing]
             toes[swing] = self._swing_point(k, swing, phase, s)
-        q = np.empty((N_LEGS, 3))
-        for leg in range(N_LEGS):
-            try:
-                q[leg] = self.hexapod.inverse_kinematics(leg, toes[leg] - com, rotation)
-            except UnreachableError:
-                if leg != swing:
-                    raise
-                # A swing waypoint out of reach: keep the leg where the previous step had it.
-                q[leg] = self._kinematics(step - 1)[1][leg] if step > 0 else plan.joint_angles[k, leg]
+        try:
+            q = self.hexapod.inverse_kinematics_legs(toes - com, rotation)
+        except UnreachableError as err:
+            if err.leg != swing:
+                raise
+            # A swing waypoint out of reach: keep the leg where the previous step had it.
+            others = [leg for leg in range(N_LEGS) if leg != swing]
+            q = np.empty((N_LEGS, 3))
+            q[others] = self.hexapod.inverse_kinematics_legs(toes[others] - com, rotation, others)
+            q[swing] = self._kinematics(step - 1)[1][swing] if step > 0 else plan.joint_angles[k, swing]
         jacobians = self.hexapod.jacobians(q, rotation)
         command = Command(step, k, phase, fraction, (step + 1) / self.n_steps, com, rotation, toes,
                           in_stance, swing, normals, contact_frames(normals))
@@ -348,14 +349,18 @@ class GaitController:
         those legs' toe targets (IK and Jacobian there); ``tau_g`` only with gravity compensation."""
         command, q, jacobians = self._kinematics(step)
         if toes:
-            q = q.copy()
-            for leg, toe in toes.items():
-                try:
-                    q[leg] = self.hexapod.inverse_kinematics(leg, toe - command.com,
-                                                             command.rotation_body_to_world)
-                except UnreachableError:  # a toe measured beyond reach: keep the plan's target
-                    continue
-            jacobians = self.hexapod.jacobians(q, command.rotation_body_to_world)
+            q, legs = q.copy(), list(toes)
+            rotation = command.rotation_body_to_world
+            try:
+                q[legs] = self.hexapod.inverse_kinematics_legs(np.array(list(toes.values())) - command.com,
+                                                               rotation, legs)
+            except UnreachableError:  # a toe measured beyond reach: keep the plan's target there
+                for leg, toe in toes.items():
+                    try:
+                        q[leg] = self.hexapod.inverse_kinematics(leg, toe - command.com, rotation)
+                    except UnreachableError:
+                        continue
+            jacobians = self.hexapod.jacobians(q, rotation)
         torques = joint_torques(jacobians, forces)
         if self.gravity_compensation:
             torques = torques + self._gravity_torques(step)

@@ -193,6 +193,7 @@ class Hexapod:
         self.params = params if params is not None else HexapodParams()
         self._hips = self.params.hip_positions()
         self._mount_yaw = np.asarray(self.params.mount_yaw, dtype=float)
+        self._hip_rows, self._yaw_list = self._hips.tolist(), self._mount_yaw.tolist()
 
     # --- forward kinematics -------------------------------------------------------------
 
@@ -272,12 +273,32 @@ class Hexapod:
         toe = checked_array(toe, (3,), "toe")
         if rotation_body_to_world is not None:
             toe = np.asarray(rotation_body_to_world).T @ toe
+        return np.array(self._leg_angles(leg, toe.tolist()))
+
+    def inverse_kinematics_legs(self, toes, rotation_body_to_world=None, legs=None) -> np.ndarray:
+        """Joint angles (n, 3) [rad] of ``legs`` (default all six) that put their toes at ``toes``
+        (n, 3) [m] relative to the body origin: :meth:`inverse_kinematics` for several legs at
+        once (one rotation, no per-leg array overhead: the gait executor calls it twice a step).
+
+        Raises :class:`UnreachableError` for the first leg out of reach.
+        """
+        legs = list(range(N_LEGS)) if legs is None else [int(leg) for leg in legs]
+        for leg in legs:
+            _check_leg(leg)
+        toes = checked_array(toes, (len(legs), 3), "toes")
+        if rotation_body_to_world is not None:
+            toes = toes @ np.asarray(rotation_body_to_world)   # each row R^T t
+        return np.array([self._leg_angles(leg, toe) for leg, toe in zip(legs, toes.tolist())]).reshape(-1, 3)
+
+    def _leg_angles(self, leg: int, toe: list[float]) -> list[float]:
+        """The closed-form IK of one leg, on plain floats (the body-frame toe relative to the body
+        origin); raises :class:`UnreachableError`."""
         p = self.params
-        d = toe - self._hips[leg]
-        q1 = _wrap(np.arctan2(d[1], d[0]) - p.mount_yaw[leg])
-        rho = np.hypot(d[0], d[1]) - p.coxa_length
-        height = d[2]
-        reach = np.hypot(rho, height)
+        hx, hy, hz = self._hip_rows[leg]
+        dx, dy, height = toe[0] - hx, toe[1] - hy, toe[2] - hz
+        q1 = _wrap(math.atan2(dy, dx) - self._yaw_list[leg])
+        rho = math.hypot(dx, dy) - p.coxa_length
+        reach = math.hypot(rho, height)
         far, near = p.femur_length + p.tibia_length, abs(p.tibia_length - p.femur_length)
         if reach > far or reach < near:
             raise UnreachableError(
@@ -286,10 +307,10 @@ class Hexapod:
                 "the wall")
         cos_knee = (reach**2 - p.femur_length**2 - p.tibia_length**2) / (
             2 * p.femur_length * p.tibia_length)
-        q3 = -np.arccos(np.clip(cos_knee, -1.0, 1.0))
-        q2 = np.arctan2(height, rho) - np.arctan2(
-            p.tibia_length * np.sin(q3), p.femur_length + p.tibia_length * np.cos(q3))
-        q = np.array([q1, _wrap(q2), q3])
+        q3 = -math.acos(min(1.0, max(-1.0, cos_knee)))
+        q2 = math.atan2(height, rho) - math.atan2(
+            p.tibia_length * math.sin(q3), p.femur_length + p.tibia_length * math.cos(q3))
+        q = [q1, _wrap(q2), q3]
         self._check_limits(leg, toe, q)
         return q
 
@@ -335,4 +356,4 @@ def _point_jacobians(mount_yaw: np.ndarray, q: np.ndarray, a: float, b: float, c
 
 
 def _wrap(angle: float) -> float:
-    return float((angle + np.pi) % (2 * np.pi) - np.pi)
+    return (float(angle) + math.pi) % (2 * math.pi) - math.pi

@@ -142,6 +142,6 @@ class Stance:
         com = np.asarray(com, dtype=float)
         if toes.shape != (N_LEGS, 3):
             raise InvalidInputError(f"toes must have shape (6, 3), got {toes.shape}")
-        q = np.array([hexapod.inverse_kinematics(leg, toes[leg] - com, rotation) for leg in range(N_LEGS)])
+        q = hexapod.inverse_kinematics_legs(toes - com, rotation)
         mask = np.ones(N_LEGS, dtype=bool) if in_stance is None else in_stance
         return cls(toes, normals, q, mask, mu, com, rotation, payload)

@@ -193,3 +193,17 @@ def test_rpy_from_rotation_inverts_the_rotation(rng):
     for _ in range(500):
         rpy = rng.uniform(-1.5, 1.5, size=3) * [2.0, 1.0, 2.0]
         np.testing.assert_allclose(rpy_from_rotation(rotation_matrix(rpy)), rpy, atol=1e-9)
+
+
+def test_ik_of_several_legs_is_each_legs_ik(rng):
+    hexapod = Hexapod()
+    rotation = rotation_matrix([0.1, -0.05, 0.2])
+    q = np.array([random_joint_angles(rng, 1)[0] for _ in range(6)])
+    toes = np.array([rotation @ hexapod.forward_kinematics(leg, q[leg]) for leg in range(6)])
+    np.testing.assert_allclose(hexapod.inverse_kinematics_legs(toes, rotation), q, atol=1e-9)
+    np.testing.assert_allclose(hexapod.inverse_kinematics_legs(toes[[4, 1]], rotation, [4, 1]), q[[4, 1]],
+                               atol=1e-9)
+    toes[2] *= 5.0   # far out of reach
+    with pytest.raises(UnreachableError, match="LB") as caught:
+        hexapod.inverse_kinematics_legs(toes, rotation)
+    assert caught.value.leg == 2
