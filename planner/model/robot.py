@@ -292,13 +292,14 @@ class Hexapod:
 
     def _leg_angles(self, leg: int, toe: list[float]) -> list[float]:
         """The closed-form IK of one leg, on plain floats (the body-frame toe relative to the body
-        origin); raises :class:`UnreachableError`."""
+        origin); raises :class:`UnreachableError`. numpy's arctan2, hypot and arccos, not math's:
+        they differ in the last bit, and the simulated climbs follow the angles bit for bit."""
         p = self.params
         hx, hy, hz = self._hip_rows[leg]
         dx, dy, height = toe[0] - hx, toe[1] - hy, toe[2] - hz
-        q1 = _wrap(math.atan2(dy, dx) - self._yaw_list[leg])
-        rho = math.hypot(dx, dy) - p.coxa_length
-        reach = math.hypot(rho, height)
+        q1 = _wrap(np.arctan2(dy, dx) - self._yaw_list[leg])
+        rho = float(np.hypot(dx, dy)) - p.coxa_length
+        reach = float(np.hypot(rho, height))
         far, near = p.femur_length + p.tibia_length, abs(p.tibia_length - p.femur_length)
         if reach > far or reach < near:
             raise UnreachableError(
@@ -307,8 +308,8 @@ class Hexapod:
                 "the wall")
         cos_knee = (reach**2 - p.femur_length**2 - p.tibia_length**2) / (
             2 * p.femur_length * p.tibia_length)
-        q3 = -math.acos(min(1.0, max(-1.0, cos_knee)))
-        q2 = math.atan2(height, rho) - math.atan2(
+        q3 = -float(np.arccos(min(1.0, max(-1.0, cos_knee))))
+        q2 = np.arctan2(height, rho) - np.arctan2(
             p.tibia_length * math.sin(q3), p.femur_length + p.tibia_length * math.cos(q3))
         q = [q1, _wrap(q2), q3]
         self._check_limits(leg, toe, q)
