@@ -464,8 +464,8 @@ class TwoWallClimbEnv(gym.Env):
                                  tuple(regions))
             result = replan_remaining(planned, done, start, terrain=walls, payload=self._known_payload,
                                       time_limit=self.settings.replan_time_limit, hexapod=self.hexapod)
-        except (ValueError, UnreachableError) as err:  # a non-finite state, a region not on the walls
-            record.update(status="error", reason=f"the current plan is kept: {err}")
+        except Exception as err:  # noqa: BLE001 (a non-finite state, a solver's failure): never mid-episode
+            record.update(status="error", reason=f"the current plan is kept: {type(err).__name__}: {err}")
             self.replans.append(record)
             return record
         record.update(status=str(result.status), reason=result.reason, time=result.total_time,
@@ -515,8 +515,6 @@ class TwoWallClimbEnv(gym.Env):
         self._require_reset()
         values = self.action_mapping.decode(action, self._action_size)
         step, before = self._step, self._command
-        replanned = (self._replan(self._round_starts[step])
-                     if self.settings.replan == "round" and step in self._round_starts else None)
         command = self.controller.command(step)  # _upcoming() while the schedule lasts
         forces = self._forces_of(values, command)
         footholds = self._footholds.positions if self.settings.measured_footholds else None
@@ -546,8 +544,9 @@ class TwoWallClimbEnv(gym.Env):
                          self.hexapod.params.tau_max, s_mu)
         terminated, success, reason = self._get_termination(slip)
         info = self._info(cost, reward_info, s_mu, s_tau, reason=reason, success=success, slip=max(slip))
-        if replanned is not None:
-            info["replan"] = replanned
+        if self.settings.replan == "round" and self._step in self._round_starts and not terminated:
+            # the next step starts a round: plan the rest from here, before the next action is chosen
+            info["replan"] = self._replan(self._round_starts[self._step])
         # the servos' mechanical work in the step, |tau . dq| per joint (motoring and braking alike)
         moved = self._readout.joint_angles - angles_before
         info["energy"] = float(np.abs(self.sim.mean_torques * moved).sum())

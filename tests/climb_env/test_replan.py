@@ -31,7 +31,8 @@ def test_replanning_reports_each_round_boundary_and_the_expert_still_climbs():
     assert info["is_success"], info.get("termination_reason")
     starts = [env.controller.instant_start(k) for k in range(1, plan.n_instants)
               if plan.instant_round[k] != plan.instant_round[k - 1]]
-    assert [step for step, _ in replans] == starts and len(starts) == 2
+    # reported by the step that ends a round, before the next round's first action is chosen
+    assert [step + 1 for step, _ in replans] == starts and len(starts) == 2
     for _, record in replans:
         assert record["switched"] and record["status"] in ("optimal", "feasible")
         assert 0 < record["posture_time"] <= record["time"] and record["nodes"] >= 1
@@ -77,12 +78,12 @@ def test_a_failed_replan_keeps_the_current_plan_and_says_why():
                     if plan.instant_round[k] == 2)
 
     def move_the_walls_away(env, step):
-        if step == boundary:
+        if step == boundary - 1:   # the last step of round 1, which re-plans at its end
             env.set_walls(scenarios.parallel(gap=2.0))
 
     info, replans = _climb(env, move_the_walls_away)
     (step, record), = replans
-    assert step == boundary and not record["switched"]
+    assert step == boundary - 1 and not record["switched"]
     assert record["reason"].startswith("the current plan is kept: posture planner")
     assert env.current_plan is env.plan
     assert not info["is_success"] and info["termination_reason"]
