@@ -1,6 +1,8 @@
 """The posture problem (paper section IV-A) as data: its variables, constraints A-D and cost.
 
-Decision variables, for each round ``j = 1..M`` (round 0 is the given start posture): the body's
+Decision variables, for each round ``j = 1..M`` (round 0 is the start posture: the terrain's start
+with the toes at their nearest footholds, or a given :class:`StartPosture`, where a re-plan finds
+the robot standing; its body rotation then enters round 1's cones and clearance rows exactly): the body's
 centre of mass ``com[j]`` (3) [m], its roll, pitch, yaw ``rpy[j]`` (3) [rad], and the six toe
 positions ``toes[j, i]`` (3 each) [m], all in the world frame; plus, in the MICP, one binary
 ``H[j, i, r]`` per round, toe and region ``r`` of that toe's wall. ``x`` stacks the rounds
