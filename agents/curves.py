@@ -82,6 +82,8 @@ def plot_learning_curves(configurations: Mapping[str, Sequence[str | Path]], tot
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from planner.plots import save_figure
+
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharex=True)
     for k, (label, runs) in enumerate(configurations.items()):
         curves = learning_curves(runs, total_steps, bins)
@@ -102,9 +104,4 @@ def plot_learning_curves(configurations: Mapping[str, Sequence[str | Path]], tot
     axes[0].legend(fontsize=8)
     fig.suptitle("episodes pooled over seeds per bin: rate and Wilson 95 % band; thin lines: each seed",
                  fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)

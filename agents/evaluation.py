@@ -276,6 +276,8 @@ def plot_comparison(summaries: Sequence[EvaluationSummary], path: str | Path) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from planner.plots import save_figure
+
     labels = [f"{s.name}{' + filter' if s.safety_filter else ''}" for s in summaries]
     colors = ["tab:green" if s.safety_filter else "tab:blue" for s in summaries]
     panels = [("success rate", [s.success for s in summaries]),
@@ -293,12 +295,7 @@ def plot_comparison(summaries: Sequence[EvaluationSummary], path: str | Path) ->
     scenario = summaries[0].scenario if summaries else ""
     fig.suptitle(f"TwoWallClimb-v0, scenario {scenario}: blue without, green with the safety filter "
                  "(bars: 95 % intervals)")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def write_report(results: Sequence[EvaluationResult], run_dir: str | Path, title: str = "Comparison") -> Path:

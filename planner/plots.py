@@ -117,6 +117,16 @@ def plot_safety_curves(plan: ClimbPlan, axes=None, simulated: dict | None = None
     return axes
 
 
+def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
+    """Lay ``fig`` out, write it to ``path`` (its folder made if needed) and close it; returns the path."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def plot_plan(plan: ClimbPlan, path: str | Path | None = None):
     """Both views side by side; saved to ``path`` when given."""
     fig = plt.figure(figsize=(15, 7))

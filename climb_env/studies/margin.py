@@ -147,6 +147,8 @@ class MarginStudy:
         from matplotlib.colors import ListedColormap
         from matplotlib.patches import Patch, Rectangle
 
+        from planner.plots import save_figure
+
         names = self.terrains()
         mus = sorted({p.mu for p in self.points})
         codes = {"not simulated": 0, "climbs": 1, "slips": 2, "falls": 3}
@@ -171,12 +173,7 @@ class MarginStudy:
                      "mu_min on slipperier walls; * holdout terrain)", fontsize=8)
         ax.legend(handles=[Patch(color=c, label=k) for k, c in zip(codes, colors)], fontsize=7,
                   loc="upper left", bbox_to_anchor=(1.0, 1.0))
-        fig.tight_layout()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        return path
+        return save_figure(fig, path, dpi=120)
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps({"mus": list(self.mus), "s_mu": self.s_mu, "settings": self.settings,
