@@ -228,26 +228,30 @@ def workspace_cones(rounds: int, centers: np.ndarray, q0: np.ndarray, interleave
             socs.append(WorkspaceCone(leg, j, j - 1))
             if interleaved and j < rounds:
                 socs.append(WorkspaceCone(leg, j, j + 1))
+    # toe - com - R(rpy) v  ==  toe - com - v - B rpy   (eq. 9: R(rpy) v = v + B rpy); per cone the
+    # entries of the toe's +I, the body's -I and -B, each block row by row (its non-zeros)
+    axes, ones = np.arange(3), np.ones(3)
+    rotated = [np.nonzero(block) + (block[np.nonzero(block)],)
+               for block in (-linearized_rotation_rows(v) for v in centers)]
+    start_rotation = rotation_matrix(q0[RPY])
     rows, cols, vals = [], [], []
     g = np.zeros(3 * len(socs))
     for s_index, soc in enumerate(socs):
         base = 3 * s_index
-        v = centers[soc.leg]
-        # toe - com - R(rpy) v  ==  toe - com - v - B rpy   (eq. 9: R(rpy) v = v + B rpy)
-        terms = [(toe_index(soc.toe_round, soc.leg), np.eye(3))]
+        toe = toe_index(soc.toe_round, soc.leg)
         if soc.body_round >= 1:
-            terms += [(round_index(soc.body_round, COM), -np.eye(3)),
-                      (round_index(soc.body_round, RPY), -linearized_rotation_rows(v))]
-            g[base:base + 3] = -v
+            a, b, block = rotated[soc.leg]
+            com, rpy = round_index(soc.body_round, COM), round_index(soc.body_round, RPY)
+            rows.append(np.concatenate([base + axes, base + axes, base + a]))
+            cols.append(np.concatenate([toe, com, rpy[b]]))
+            vals.append(np.concatenate([ones, -ones, block]))
+            g[base:base + 3] = -centers[soc.leg]
         else:   # the start's body is a constant: its rotation exact
-            g[base:base + 3] = -q0[COM] - rotation_matrix(q0[RPY]) @ v
-        for idx, block in terms:
-            for a in range(3):
-                for b in range(3):
-                    if block[a, b] != 0.0:
-                        rows.append(base + a)
-                        cols.append(idx[b])
-                        vals.append(block[a, b])
+            rows.append(base + axes)
+            cols.append(toe)
+            vals.append(ones)
+            g[base:base + 3] = -q0[COM] - start_rotation @ centers[soc.leg]
+    rows, cols, vals = (np.concatenate(parts) for parts in (rows, cols, vals))
     return socs, sp.csr_matrix((vals, (rows, cols)), shape=(3 * len(socs), ROUND_SIZE * rounds)), g
 
 
