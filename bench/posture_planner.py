@@ -57,6 +57,7 @@ from planner import (
     scenarios,
     terrain_suite,
 )
+from planner.posture.hulls import clear_hull_cache
 
 TARGET = 0.420  # [s], the paper's Gurobi time for this problem
 SUITE_MEDIAN_TARGET = 0.100  # [s], the suite's median B&B time
@@ -141,6 +142,7 @@ def main() -> None:
     for label, solver in (("(b) pyscipopt SCIP, direct", "scip"), ("(c) own B&B + Clarabel", "bnb")):
         plans, cpu[solver] = [], []
         for _ in range(args.repeats if solver == "bnb" else 1):
+            clear_hull_cache()   # every run a first solve, hulls included
             cpu_start = time.process_time()
             settings = PostureSettings(solver=solver, time_limit=args.baseline_limit)
             plans.append(PosturePlanner(settings=settings).plan(terrain, args.rounds))
@@ -263,6 +265,7 @@ def whole_plan(rounds: int, repeats: int, baseline: float) -> None:
     """The whole two-step plan: the posture MICP (fast path) plus the force SOCP at every instant."""
     times, plan = [], None
     for _ in range(repeats):
+        clear_hull_cache()
         start = time.perf_counter()
         plan = plan_climb(scenarios.obstacle(), rounds, posture=PostureSettings(solver="bnb"))
         times.append(time.perf_counter() - start)

@@ -57,6 +57,11 @@ _HULLS: dict[tuple, tuple] = {}
 every round) does not compute them again (a 3-D hull costs ~20 ms)."""
 
 
+def clear_hull_cache() -> None:
+    """Forget the hulls computed so far (a benchmark timing first solves clears it before each)."""
+    _HULLS.clear()
+
+
 def region_hull(regions: list[ContactRegion]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The convex hull of the union of some regions of one wall as ``(C, d, E, f)``: C p <= d, E p = f.
 
