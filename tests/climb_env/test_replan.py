@@ -7,6 +7,10 @@ import pytest
 from climb_env import TwoWallClimbEnv, shipped_plan
 from planner import scenarios
 
+PROVEN = 30.0
+"""A re-plan time limit the search never reaches here: each re-plan is proven optimal, so the
+episode does not depend on how fast the machine is (the default 50 ms stops on the clock)."""
+
 
 def _climb(env: TwoWallClimbEnv, disturb=None) -> tuple[dict, list[tuple[int, dict]]]:
     """The expert's episode; ``disturb(env, step)`` runs before each step. Returns the last info
@@ -26,7 +30,7 @@ def _climb(env: TwoWallClimbEnv, disturb=None) -> tuple[dict, list[tuple[int, di
 
 def test_replanning_reports_each_round_boundary_and_the_expert_still_climbs():
     plan = shipped_plan("parallel").first_rounds(3)
-    env = TwoWallClimbEnv(plan=plan, replan="round")
+    env = TwoWallClimbEnv(plan=plan, replan="round", replan_time_limit=PROVEN)
     info, replans = _climb(env)
     assert info["is_success"], info.get("termination_reason")
     starts = [env.controller.instant_start(k) for k in range(1, plan.n_instants)
@@ -34,7 +38,7 @@ def test_replanning_reports_each_round_boundary_and_the_expert_still_climbs():
     # reported by the step that ends a round, before the next round's first action is chosen
     assert [step + 1 for step, _ in replans] == starts and len(starts) == 2
     for _, record in replans:
-        assert record["switched"] and record["status"] in ("optimal", "feasible")
+        assert record["switched"] and record["status"] == "optimal"
         assert 0 < record["posture_time"] <= record["time"] and record["nodes"] >= 1
     assert env.replans == [record for _, record in replans]
     assert env.current_plan is not env.plan and env.current_plan.rounds == plan.rounds
@@ -57,7 +61,7 @@ def test_when_the_step_moves_the_replanning_expert_climbs_and_the_fixed_one_does
 
     outcomes = {}
     for replan in ("round", None):
-        env = TwoWallClimbEnv("steps", replan=replan)
+        env = TwoWallClimbEnv("steps", replan=replan, replan_time_limit=PROVEN)
         info, replans = _climb(env, move_the_step)
         outcomes[replan] = info
         if replan:
