@@ -49,7 +49,7 @@ def test_replanning_reports_each_round_boundary_and_the_expert_still_climbs():
     fixed.close()
 
 
-@pytest.mark.parametrize("bottom", [0.80, 0.70])
+@pytest.mark.parametrize("bottom", [0.80, pytest.param(0.70, marks=pytest.mark.slow)])
 def test_when_the_step_moves_the_replanning_expert_climbs_and_the_fixed_one_does_not(bottom):
     """The step moves 5 cm (up, or down) while the robot climbs the wall below it: the fixed plan
     puts toes where the step was and slides off; the re-planning expert plans on the moved step."""
