@@ -330,23 +330,25 @@ def region_choices(terrain: Terrain, rounds: int, lb: np.ndarray, ub: np.ndarray
         a, b = region.halfspaces()
         n, d = region.plane()
         region_rows.append((np.vstack([a, n, -n]), np.concatenate([b, [d, -d]])))
+    # every toe's box of bounds against every region's rows at once: (round, leg, row) per region
+    toes = np.arange(rounds * ROUND_SIZE).reshape(rounds, ROUND_SIZE)[:, TOES].reshape(rounds, N_LEGS, 1, 3)
+    low, high = lb[toes], ub[toes]
+    extremes = []
+    for a, b in region_rows:
+        row_max = np.where(a > 0, a * high, a * low).sum(axis=3) - b
+        row_min = np.where(a > 0, a * low, a * high).sum(axis=3) - b
+        extremes.append((row_max, np.any(row_min > 1e-9, axis=2)))
     candidates: dict[tuple[int, int], list[int]] = {}
     big_m: dict[tuple[int, int, int], np.ndarray] = {}
     for j in range(1, rounds + 1):
         for leg in range(N_LEGS):
-            idx = toe_index(j, leg)
-            low, high = lb[idx], ub[idx]
             options = []
             for r, region in enumerate(terrain.regions):
-                if region.wall != wall_of(leg):
-                    continue
-                a, b = region_rows[r]
-                row_max = np.where(a > 0, a * high, a * low).sum(axis=1) - b
-                row_min = np.where(a > 0, a * low, a * high).sum(axis=1) - b
-                if np.any(row_min > 1e-9):
-                    continue  # the toe's bounds keep it off this region
+                row_max, off = extremes[r]
+                if region.wall != wall_of(leg) or off[j - 1, leg]:
+                    continue  # another wall, or the toe's bounds keep it off this region
                 options.append(r)
-                big_m[(j, leg, r)] = np.maximum(row_max, 0.0)
+                big_m[(j, leg, r)] = np.maximum(row_max[j - 1, leg], 0.0)
             candidates[(j, leg)] = options
     return RegionChoices(region_rows, candidates, big_m)
 
@@ -412,46 +414,71 @@ def clearance_rows(terrain: Terrain, params: HexapodParams, start_toes: np.ndarr
         # the body's cylinder: radius hip_radius, thickness body_thickness
         return d - p.hip_radius * np.linalg.norm(n[:2]) - p.body_thickness / 2 * abs(n[2])
 
-    def linear_row(kind, at, leg, n, bound):
-        """(columns, values, rhs) of ``n . point <= bound`` in x, the start's constants moved right."""
-        if kind == "toe":
-            if at == 0:
-                return np.zeros(0, int), np.zeros(0), bound - n @ start_toes[leg]
-            return toe_index(at, leg), n, bound
-        h = hips[leg] if kind == "hip" else np.zeros(3)
-        # n . (com + R(rpy) h) = n . (com + h + B rpy) under eq. 9
-        if at == 0:
-            return np.zeros(0, int), np.zeros(0), bound - n @ (q0[COM] + start_rotation @ h)
-        return (np.concatenate([round_index(at, COM), round_index(at, RPY)]),
-                np.concatenate([n, n @ linearized_rotation_rows(h)]), bound - n @ h)
-
-    rows, owners, points = [], [], []
-    kept = {}
-    for (j, leg), options in candidates.items():
-        keep = []
-        for r in options:
-            region, feasible, found = terrain.regions[r], True, []
+    def half_spaces(r: int, leg: int) -> list:
+        """Per clearance half-space of region ``r``: whether the toe's own row is needed, and per
+        point kind the row's values in x, its right-hand side with the point in x (rounds >= 1)
+        and with the point at the start (round 0, a constant), and the bound on the point; the same
+        in every round."""
+        key = (r, leg)
+        if key not in memo:
+            region, spaces = terrain.regions[r], []
             for n, d in zip(region.clearance[:, :3], region.clearance[:, 3]):
-                kinds = [("hip", j - 1), ("hip", j), ("body", j - 1), ("body", j), ("toe", j - 1)]
-                if np.max(region.vertices @ n) > bound_of("toe", n, d) + 1e-12:
-                    kinds.append(("toe", j))   # not implied by the region itself
-                for kind, at in kinds:
+                bound = bound_of("toe", n, d)
+                rows_of = {"toe": (n, bound, bound - n @ start_toes[leg], bound)}
+                for kind in ("hip", "body"):
                     bound = bound_of(kind, n, d)
-                    c, v, rhs = linear_row(kind, at, leg, n, bound)
-                    if len(c) and np.all(ub[c] - lb[c] <= 1e-12):   # pinned: a constant
-                        c, v, rhs = c[:0], v[:0], rhs - v @ lb[c]
-                    if not len(c):
-                        feasible &= rhs >= -1e-9
-                    elif np.where(v > 0, v * ub[c], v * lb[c]).sum() > rhs + 1e-12:
-                        found.append(((c, v, rhs), ClearancePoint(kind, at, leg, n, bound)))
-                    # else: holds anywhere within the bounds
-            if feasible:
-                keep.append(r)
-                for row, point in found:
-                    rows.append(row)
-                    owners.append((j, leg, r))
-                    points.append(point)
-        kept[(j, leg)] = keep
+                    h = hips[leg] if kind == "hip" else np.zeros(3)
+                    # n . (com + R(rpy) h) = n . (com + h + B rpy) under eq. 9
+                    rows_of[kind] = (np.concatenate([n, n @ linearized_rotation_rows(h)]), bound - n @ h,
+                                     bound - n @ (q0[COM] + start_rotation @ h), bound)
+                toe_needed = np.max(region.vertices @ n) > rows_of["toe"][1] + 1e-12  # else implied
+                spaces.append((n, toe_needed, rows_of))
+            memo[key] = spaces
+        return memo[key]
+
+    memo: dict[tuple[int, int], list] = {}
+    body_columns = np.concatenate([np.arange(ROUND_SIZE)[COM], np.arange(ROUND_SIZE)[RPY]])
+    toe_columns = [toe_index(1, leg) for leg in range(N_LEGS)]
+    # every candidate row, in order: (its (round, leg, region) choice, columns, values, rhs, point);
+    # the rows at the start are constants that decide whether the region stays a candidate
+    infeasible, entries = set(), []
+    for (j, leg), options in candidates.items():
+        for r in options:
+            for n, toe_needed, rows_of in half_spaces(r, leg):
+                kinds = [("hip", j - 1), ("hip", j), ("body", j - 1), ("body", j), ("toe", j - 1)]
+                if toe_needed:
+                    kinds.append(("toe", j))
+                for kind, at in kinds:
+                    v, rhs, rhs_at_start, bound = rows_of[kind]
+                    if at == 0:
+                        if not rhs_at_start >= -1e-9:
+                            infeasible.add((j, leg, r))
+                        continue
+                    c = (at - 1) * ROUND_SIZE + (toe_columns[leg] if kind == "toe" else body_columns)
+                    entries.append(((j, leg, r), c, v, rhs, (kind, at, leg, n, bound)))
+    # which rows can bind within the bounds (the others hold anywhere), by row length at once
+    binding = np.zeros(len(entries), dtype=bool)
+    for width in (3, 6):
+        picked = [k for k, entry in enumerate(entries) if len(entry[1]) == width]
+        if not picked:
+            continue
+        c = np.array([entries[k][1] for k in picked])
+        v = np.array([entries[k][2] for k in picked])
+        rhs = np.array([entries[k][3] for k in picked])
+        pinned = np.all(ub[c] - lb[c] <= 1e-12, axis=1)
+        for k in np.flatnonzero(pinned):   # all its variables pinned: a constant
+            entry = entries[picked[k]]
+            if not entry[3] - entry[2] @ lb[entry[1]] >= -1e-9:
+                infeasible.add(entry[0])
+        reach = np.where(v > 0, v * ub[c], v * lb[c]).sum(axis=1)
+        binding[np.array(picked)] = ~pinned & (reach > rhs + 1e-12)
+    rows, owners, points = [], [], []
+    for entry, bind in zip(entries, binding):
+        if bind and entry[0] not in infeasible:
+            rows.append(entry[1:4])
+            owners.append(entry[0])
+            points.append(ClearancePoint(*entry[4]))
+    kept = {key: [r for r in options if (*key, r) not in infeasible] for key, options in candidates.items()}
     n_x = len(lb)
     matrix = sp.csr_matrix(
         (np.concatenate([v for _, v, _ in rows]) if rows else np.zeros(0),
