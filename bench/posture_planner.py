@@ -57,6 +57,7 @@ from planner import (
     scenarios,
     terrain_suite,
 )
+from planner.posture.footholds import clear_foothold_cache
 from planner.posture.hulls import clear_hull_cache
 
 TARGET = 0.420  # [s], the paper's Gurobi time for this problem
@@ -142,7 +143,8 @@ def main() -> None:
     for label, solver in (("(b) pyscipopt SCIP, direct", "scip"), ("(c) own B&B + Clarabel", "bnb")):
         plans, cpu[solver] = [], []
         for _ in range(args.repeats if solver == "bnb" else 1):
-            clear_hull_cache()   # every run a first solve, hulls included
+            clear_hull_cache()   # every run a first solve, hulls and footholds included
+            clear_foothold_cache()
             cpu_start = time.process_time()
             settings = PostureSettings(solver=solver, time_limit=args.baseline_limit)
             plans.append(PosturePlanner(settings=settings).plan(terrain, args.rounds))
@@ -266,6 +268,7 @@ def whole_plan(rounds: int, repeats: int, baseline: float) -> None:
     times, plan = [], None
     for _ in range(repeats):
         clear_hull_cache()
+        clear_foothold_cache()
         start = time.perf_counter()
         plan = plan_climb(scenarios.obstacle(), rounds, posture=PostureSettings(solver="bnb"))
         times.append(time.perf_counter() - start)

@@ -86,6 +86,7 @@ class NodeSolver:
                               for key, options in subsets.items()}
             root = {key: frozenset(options) for key, options in form.candidates.items()}
             a, b, _ = self._assemble(root)
+            self.base_vals, self.base_b = a[2], b.copy()
             a, b = self._prepare_reduction(a, b)
             self._prepare_updates(a)
             self.settings.presolve_enable = False   # presolve would change the rows between nodes
@@ -223,9 +224,8 @@ class NodeSolver:
         self.A.data = vals[self.perm]
 
     def _prepare_slices(self, root: dict) -> None:
-        """Where each (round, toe)'s hull values and right-hand sides sit in the COO values and b."""
-        (_, _, vals), b, _ = self._assemble(root)
-        self.base_vals, self.base_b = vals, b
+        """Where each (round, toe)'s hull values and right-hand sides sit in the COO values and b
+        (:attr:`base_vals`, :attr:`base_b`: the root's)."""
         self.val_slices, self.b_slices = {}, {}
         eq_offset, eq_rows = 0, sum(self.eq_size.values())
         ineq_offset = eq_rows + len(self.fixed[3])

@@ -66,7 +66,29 @@ def nearest_footholds(terrain: Terrain, com, rpy=(0.0, 0.0, 0.0), params: Hexapo
     """
     params = params if params is not None else HexapodParams()
     com = np.asarray(com, dtype=float)
-    centers = com + params.workspace_centers() @ rotation_matrix(rpy).T
+    workspace = params.workspace_centers()
+    key = (tuple((r.name, r.wall, r.vertices.tobytes(), r.normal.tobytes()) for r in terrain.regions),
+           com.tobytes(), np.asarray(rpy, dtype=float).tobytes(), workspace.tobytes())
+    known = _FOOTHOLDS.get(key)
+    if known is None:
+        if len(_FOOTHOLDS) > 1024:
+            _FOOTHOLDS.clear()
+        known = _FOOTHOLDS[key] = _nearest(terrain, com + workspace @ rotation_matrix(rpy).T)
+    return Footholds(known.toes.copy(), known.regions, known.distances.copy())
+
+
+_FOOTHOLDS: dict[tuple, Footholds] = {}
+"""Footholds already found, by the regions' geometry and the pose: every re-plan of an episode aims
+at the same goal stance (~2 ms each)."""
+
+
+def clear_foothold_cache() -> None:
+    """Forget the footholds found so far (a benchmark timing first solves clears it before each)."""
+    _FOOTHOLDS.clear()
+
+
+def _nearest(terrain: Terrain, centers: np.ndarray) -> Footholds:
+    """Each toe at the point of a region of its wall nearest its workspace centre (6, 3) [m]."""
     toes, names, distances = np.zeros((N_LEGS, 3)), [], np.zeros(N_LEGS)
     for leg in range(N_LEGS):
         best = None
