@@ -7,12 +7,13 @@ through the SafetyFilter with two kinds of proposals: the expert's (on the edge 
 cone, so float32 rounding often sends them through the SOCP rather than the cheap equilibrium
 projection) and the expert's plus noise (outside the safe set: the SOCP runs).
 The filter's cost is its own timer (stance readout + projection + conversion), the bare step is
-``env.step``. Target (issue 5): <= 0.3 ms per step and <= 30 % of a bare step.
+``env.step``. Target: <= 15 % of a bare step (issue 5 asked 0.3 ms and 30 %).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import gymnasium as gym
@@ -56,17 +57,23 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--noise", type=float, default=0.2, help="std of the noise on the unsafe proposals")
     args = parser.parse_args()
+    print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     bare = run(args.scenario, args.steps, None)
     print(f"scenario {args.scenario}, {args.steps} steps per run (medians)")
     print(f"bare env.step (expert action):           {1e3 * bare['step']:.3f} ms")
     cases = (("expert's proposals", 0.0), (f"expert + noise {args.noise}", args.noise))
+    ratios = []
     for label, noise in cases:
         result = run(args.scenario, args.steps, noise)
         ratio = result["filter"] / bare["step"]
+        ratios.append(ratio)
         print(f"filter, {label + ':':<33} {1e3 * result['filter']:.3f} ms "
               f"(mean {1e3 * result['filter_mean']:.3f}) = {100 * ratio:.0f} % of a bare step; "
               f"env.step {1e3 * result['step']:.3f} ms; infeasible {result['infeasible']}")
-    print("target: <= 0.300 ms and <= 30 % of a bare step")
+    print(f"load average after the run: {os.getloadavg()[0]:.2f}")
+    worst = max(ratios)
+    print(f"target: <= 15 % of a bare step: {'met' if worst <= 0.15 else 'NOT met'} "
+          f"(the slower case {100 * worst:.0f} %)")
 
 
 if __name__ == "__main__":

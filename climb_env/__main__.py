@@ -117,12 +117,15 @@ def margin(args: argparse.Namespace) -> int:
 
 
 def robustness(args: argparse.Namespace) -> int:
+    from climb_env import EnvSettings
     from climb_env.studies.robustness import AGENTS, robustness_study
 
     options = {} if args.max_force_change is None else {"max_force_change": args.max_force_change}
+    env_options = {"replan": args.replan, **dict(args.set or [])}
+    EnvSettings().replace(**env_options)  # a misspelt field fails here, before any episode
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
                              args.s_mu, backend=backend_from(args), filter_options=options,
-                             env_options={"replan": args.replan})
+                             env_options=env_options)
     folder = study.save(args.out)
     table = study.table()
     print(table)
@@ -195,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     p_robust.add_argument("--replan", choices=["round"], default=None,
                           help="re-plan the remaining rounds at every round boundary (the environment's "
                                "replan keyword; default: the fixed plan)")
+    p_robust.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
+                          help="an EnvSettings field for every episode (repeatable), e.g. "
+                               "known_servo_gains=true")
     add_backend_arguments(p_robust)
     p_robust.add_argument("--out", default="runs/robustness", help="output folder")
     p_robust.set_defaults(run=robustness)

@@ -130,6 +130,13 @@ class EnvSettings:
     path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
     push and the legs' restoring forces squeeze unevenly."""
 
+    known_servo_gains: bool = False
+    """Set-points through the servos' actual P gains (``stiffness_scale`` of a randomised reset
+    times the nominal ones), as on a robot whose servos were identified, instead of the planner's
+    nominal gains. Off, a servo softer than modelled realises less torque than commanded, the body
+    sinks below its plan and the forces land elsewhere (every failing obstacle draw of the
+    robustness study had servos at 0.82-0.93 of nominal). Without randomisation the two agree."""
+
     expert_continuity: bool = True
     """Where the expert's loaded force planner finds no forces, it takes the safe forces nearest to
     those commanded now; off, the optimum of the plan's own force problem, which can be 70 N away

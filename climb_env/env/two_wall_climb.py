@@ -251,6 +251,10 @@ class TwoWallClimbEnv(gym.Env):
             self.controller = self._controller(0.0)
             q0 = self.controller.joint_angles(0)
             gap = None
+        # the gains the set-points are computed with: the servos' own where they are known
+        known = self.settings.known_servo_gains and scale is not None
+        self.controller.joint_stiffness = (np.asarray(params.joint_stiffness, dtype=float) * scale if known
+                                           else params.joint_stiffness)
         self._drawn = {"mu": mu, "payload": payload, "stiffness_scale": scale, "wall_gap": gap}
         if self._internal.plan is not self.controller.plan:
             self._internal = InternalForces(self.controller.plan)
@@ -476,6 +480,7 @@ class TwoWallClimbEnv(gym.Env):
                                         self.hexapod, self.sim.control_dt, self.settings.timing,
                                         self.settings.gravity_compensation)
             controller.reset(self.controller.last_forces)
+            controller.joint_stiffness = self.controller.joint_stiffness
             self.controller, self.current_plan = controller, result.plan
             if self.settings.action_mode == "internal":
                 self._internal = InternalForces(controller.plan)

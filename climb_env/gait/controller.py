@@ -166,6 +166,9 @@ class GaitController:
         self.timing = timing if timing is not None else GaitTiming()
         self.gravity_compensation = bool(gravity_compensation)
         """Whether the set-points also hold each leg's own weight (module docstring)."""
+        self.joint_stiffness = hexapod.params.joint_stiffness
+        """The servo P gains the set-points are computed with, per joint of a leg (3,) [N m/rad]:
+        the planner's nominal ones unless set (an environment that knows its servos' actual gains)."""
         self._rotations = np.array([rotation_matrix(rpy) for rpy in plan.instant_rpy])
         self.segments = self._schedule()
         self.n_steps = self.segments[-1].start + self.segments[-1].steps
@@ -364,7 +367,7 @@ class GaitController:
         torques = joint_torques(jacobians, forces)
         if self.gravity_compensation:
             torques = torques + self._gravity_torques(step)
-        return joint_targets(q, torques, self.hexapod.params.joint_stiffness)
+        return joint_targets(q, torques, self.joint_stiffness)
 
     def _gravity_torques(self, step: int) -> np.ndarray:
         """The legs' gravity torques at the planned pose of ``step`` (cached: they depend on it only)."""

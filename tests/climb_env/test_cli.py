@@ -1,4 +1,4 @@
-"""The command line: compare-plan agrees with the plan, demo writes a GIF."""
+"""The command line: compare-plan agrees with the plan, demo writes a GIF, studies take settings."""
 
 import pytest
 
@@ -22,3 +22,9 @@ def test_demo_writes_a_gif(tmp_path):
     assert main(["demo", "--scenario", "parallel", "--video", str(video), "--every", "60"]) == 0
     with Image.open(video) as gif:
         assert gif.n_frames > 10 and gif.size == (320, 240)
+
+
+def test_robustness_takes_environment_settings_and_refuses_a_misspelt_one_before_any_episode(tmp_path):
+    with pytest.raises(TypeError, match="known_servo_gains"):   # the message lists the valid fields
+        main(["robustness", "--seeds", "1", "--set", "known_servo_gain=true", "--out", str(tmp_path)])
+    assert not any(tmp_path.iterdir())

@@ -1,4 +1,5 @@
-"""Closed-loop force tracking (climb_env.gait.ForceTracking) and the expert's continuous fallback."""
+"""Closed-loop force tracking (climb_env.gait.ForceTracking), the expert's continuous fallback and
+set-points through the servos' actual gains (known_servo_gains)."""
 
 import numpy as np
 
@@ -93,3 +94,43 @@ def test_without_continuity_the_expert_falls_back_on_the_plan_problem_optimum():
         np.testing.assert_allclose(env.action_to_forces(env.expert_action()), optimum, atol=1e-3)
         env.step(env.expert_action())
     env.close()
+
+
+def _realised(known_servo_gains: bool, steps: int = 150) -> tuple[float, float]:
+    """(median |commanded - measured| [N] of the toes on the wall, median distance of the body from
+    its planned position [m]) over the first steps on servos 20 % softer than the planner's model."""
+    env = TwoWallClimbEnv("parallel", known_servo_gains=known_servo_gains,
+                          randomize={"stiffness_scale": (0.8, 0.8)})
+    env.reset(seed=0)
+    errors, sag = [], []
+    for _ in range(steps):
+        _, _, terminated, _, info = env.step(env.expert_action())
+        assert not terminated, info.get("termination_reason")
+        command = env.command
+        held = command.in_stance & env.sim.toe_contacts().in_contact
+        error = np.linalg.norm(env.controller.last_forces - env.measured_contact_forces(), axis=1)
+        errors += list(error[held])
+        sag.append(np.linalg.norm(env.sim.body_state().position - command.com))
+    env.close()
+    return float(np.median(errors)), float(np.median(sag))
+
+
+def test_set_points_through_the_servos_actual_gains_realise_the_commanded_forces():
+    nominal_error, nominal_sag = _realised(False)
+    known_error, known_sag = _realised(True)
+    assert nominal_sag > 2e-3  # softer servos than modelled: the body sinks below its plan
+    assert known_sag < 0.5 * nominal_sag  # 6.6 -> 0.9 mm measured
+    assert known_error < 0.6 * nominal_error  # 3.7 -> 1.7 N measured
+
+
+def test_known_servo_gains_change_nothing_where_the_servos_are_the_model():
+    runs = []
+    for known in (False, True):
+        env = TwoWallClimbEnv("steps", known_servo_gains=known)
+        observation, _ = env.reset(seed=0)
+        trajectory = [observation]
+        for _ in range(60):
+            trajectory.append(env.step(env.expert_action())[0])
+        env.close()
+        runs.append(np.array(trajectory))
+    np.testing.assert_array_equal(runs[0], runs[1])
