@@ -107,6 +107,20 @@ def test_the_start_stance_is_on_the_walls_and_within_every_workspace():
             assert terrain.region(region).contains(toe)
 
 
+def test_remembered_footholds_are_those_of_the_walls_and_pose_asked_for():
+    # nearest_footholds remembers its answers by geometry: a caller that changes what it got back,
+    # or walls moved by a millimetre, must not get another terrain's footholds
+    terrain = scenarios.steps()
+    first = nearest_footholds(terrain, terrain.goal_com)
+    first.toes[:] = 0.0
+    again = nearest_footholds(terrain, terrain.goal_com)
+    for toe, region in zip(again.toes, again.regions):
+        assert terrain.region(region).contains(toe)
+    moved = scenarios.steps(gap=scenarios.WALL_GAP + 0.002)
+    shifted = nearest_footholds(moved, terrain.goal_com)
+    np.testing.assert_allclose(np.abs(shifted.toes[:, 0]) - np.abs(again.toes[:, 0]), 0.001, atol=1e-12)
+
+
 SHORT_CASES = {
     # scenario: (start height [m], climb [m], rounds); short horizons, through each scenario's regions
     "parallel": (0.5, 0.2, 2),
