@@ -467,17 +467,17 @@ def clearance_rows(terrain: Terrain, params: HexapodParams, start_toes: np.ndarr
         rhs = np.array([entries[k][3] for k in picked])
         pinned = np.all(ub[c] - lb[c] <= 1e-12, axis=1)
         for k in np.flatnonzero(pinned):   # all its variables pinned: a constant
-            entry = entries[picked[k]]
-            if not entry[3] - entry[2] @ lb[entry[1]] >= -1e-9:
-                infeasible.add(entry[0])
+            choice, columns, values, bound, _ = entries[picked[k]]
+            if not bound - values @ lb[columns] >= -1e-9:
+                infeasible.add(choice)
         reach = np.where(v > 0, v * ub[c], v * lb[c]).sum(axis=1)
         binding[np.array(picked)] = ~pinned & (reach > rhs + 1e-12)
     rows, owners, points = [], [], []
-    for entry, bind in zip(entries, binding):
-        if bind and entry[0] not in infeasible:
-            rows.append(entry[1:4])
-            owners.append(entry[0])
-            points.append(ClearancePoint(*entry[4]))
+    for (choice, columns, values, bound, point), bind in zip(entries, binding):
+        if bind and choice not in infeasible:
+            rows.append((columns, values, bound))
+            owners.append(choice)
+            points.append(ClearancePoint(*point))
     kept = {key: [r for r in options if (*key, r) not in infeasible] for key, options in candidates.items()}
     n_x = len(lb)
     matrix = sp.csr_matrix(
