@@ -321,7 +321,7 @@ class TwoWallClimbEnv(gym.Env):
             return self.action_mapping.to_action(forces, command.frames)
         local = np.einsum("lij,lj->li", command.frames, np.asarray(forces, dtype=float))
         if mode == "residual":
-            expert = np.einsum("lij,lj->li", command.frames, self._expert_world_forces())
+            expert = np.einsum("lij,lj->li", command.frames, self.expert_world_forces())
             residual = np.where(command.in_stance[:, None], local - expert, 0.0)
             action = residual.ravel() / self.settings.residual_scale
         else:
@@ -337,7 +337,7 @@ class TwoWallClimbEnv(gym.Env):
             return self.action_mapping.to_forces(values, command.frames)
         frames = command.frames
         if s.action_mode == "residual":
-            local = np.einsum("lij,lj->li", frames, self._expert_world_forces())
+            local = np.einsum("lij,lj->li", frames, self.expert_world_forces())
             local = local + s.residual_scale * np.asarray(values).reshape(N_LEGS, 3)
         else:
             matrices = StanceMatrices.of(self.hexapod, self.measured_stance())
@@ -393,10 +393,11 @@ class TwoWallClimbEnv(gym.Env):
         are safe (or the state is not a valid stance), the plan's forces of the current instant.
         """
         self._require_reset()
-        return self.forces_to_action(self._expert_world_forces())
+        return self.forces_to_action(self.expert_world_forces())
 
-    def _expert_world_forces(self) -> np.ndarray:
-        """The expert's forces for the next step (6, 3) [N, world frame], solved once per step."""
+    def expert_world_forces(self) -> np.ndarray:
+        """The forces of :meth:`expert_action` before the action mapping, (6, 3) [N, world
+        frame], solved once per step."""
         step, forces = self._expert_cache
         if step == self._step:
             return forces

@@ -11,7 +11,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from planner.conic import clarabel_settings
+from planner.conic import clarabel_settings, status_of
 from planner.posture.formulation import ROUND_SIZE, RPY, Formulation
 from planner.posture.hulls import region_hull
 from planner.posture.result import PosturePlan, found_plan, not_found_plan, time_to_within
@@ -266,7 +266,7 @@ class NodeSolver:
             self.solver.update(A=vals, b=b)
             solution = self.solver.solve()
             self.solves += 1
-            if str(solution.status) not in ("Solved", "AlmostSolved"):
+            if status_of(str(solution.status)) is not Status.OPTIMAL:
                 return None
             x = np.empty(form.n)
             x[self.free], x[self.pinned] = np.asarray(solution.x), self.t
@@ -276,7 +276,7 @@ class NodeSolver:
             a = sp.csc_matrix((vals, (rows, cols)), shape=(len(b), form.n))
             solution = clarabel.DefaultSolver(self.P, form.c, a, b, cones, self.settings).solve()
         self.solves += 1
-        if str(solution.status) not in ("Solved", "AlmostSolved"):
+        if status_of(str(solution.status)) is not Status.OPTIMAL:
             return None
         return float(solution.obj_val) + form.const, np.asarray(solution.x)
 
@@ -415,11 +415,11 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     seen = {frozenset(root.items())}
     queue = [(-np.inf, counter, root, None)]
     lower_bound = -np.inf
-    status = "optimal"
+    timed_out = False
     pruned_by_bound = False
     while queue:
         if time.perf_counter() - start > time_limit:
-            status = "time_limit"
+            timed_out = True
             break
         bound, _, allowed, x = heapq.heappop(queue)
         lower_bound = bound
@@ -451,16 +451,16 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             counter += 1
             heapq.heappush(queue, (bound, counter, child, None))
     if best[1] is None:
-        if status == "time_limit":
+        if timed_out:
             return not_found_plan(form, Status.TIME_LIMIT, "the branch-and-bound found no plan within "
                                   "time_limit", "micp", "bnb", start, solver.solves)
         return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start,
                               solver.solves)
-    if status == "optimal" and not pruned_by_bound:   # every node explored
+    if not timed_out and not pruned_by_bound:   # every node explored
         lower_bound = best[0]
     gap = max(best[0] - lower_bound, 0.0) / max(abs(best[0]), 1e-12)
-    proven = status == "optimal" and gap <= rel_gap + 1e-12
+    proven = not timed_out and gap <= rel_gap + 1e-12
     return found_plan(form, best[1], best[2], status=Status.OPTIMAL if proven else Status.FEASIBLE,
-                      reason="" if proven else f"stopped ({status}) at relative gap {gap:.2e}",
+                      reason="" if proven else f"stopped ({Status.TIME_LIMIT}) at relative gap {gap:.2e}",
                       method="micp", solver="bnb", gap=gap, start=start,
                       time_to_first=time_to_within(history, best[0]), nodes=solver.solves)

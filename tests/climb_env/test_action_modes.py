@@ -29,7 +29,7 @@ def test_a_zero_residual_is_the_expert():
     env.reset(seed=0)
     for _ in range(40):
         np.testing.assert_allclose(env.expert_action(), 0.0, atol=1e-6)
-        np.testing.assert_allclose(env.action_to_forces(np.zeros(18)), env._expert_world_forces(), atol=1e-9)
+        np.testing.assert_allclose(env.action_to_forces(np.zeros(18)), env.expert_world_forces(), atol=1e-9)
         env.step(np.zeros(18, np.float32))
     env.close()
 
@@ -40,11 +40,11 @@ def test_every_internal_action_carries_the_load_and_the_expert_is_one():
     rng = np.random.default_rng(0)
     for _ in range(60):
         # near the expert's squeeze, so that the force box does not bind
-        action = env.forces_to_action(env._expert_world_forces(), clip=False) + rng.uniform(-0.05, 0.05, 12)
+        action = env.forces_to_action(env.expert_world_forces(), clip=False) + rng.uniform(-0.05, 0.05, 12)
         matrices = StanceMatrices.of(env.hexapod, env.measured_stance())
         local = np.einsum("lij,lj->li", matrices.frames, env.action_to_forces(action)[matrices.legs])
         np.testing.assert_allclose(matrices.equilibrium @ local.ravel(), -matrices.load, atol=1e-6)
-        expert = env._expert_world_forces()
+        expert = env.expert_world_forces()
         back = env.action_to_forces(env.forces_to_action(expert, clip=False))
         np.testing.assert_allclose(back[matrices.legs], expert[matrices.legs], atol=1e-4)
         env.step(env.expert_action())
