@@ -35,7 +35,7 @@ def make_plans(args: argparse.Namespace) -> int:
 def _make_env(args: argparse.Namespace, render_mode: str | None = None):
     from climb_env import TwoWallClimbEnv
 
-    return TwoWallClimbEnv(args.scenario, mu=args.mu, render_mode=render_mode)
+    return TwoWallClimbEnv(args.scenario, mu=args.mu, render_mode=render_mode, **dict(args.set or []))
 
 
 def demo(args: argparse.Namespace) -> int:
@@ -149,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="built-in walls (their shipped plan)")
         p.add_argument("--mu", type=float, help="override the walls' friction coefficient")
         p.add_argument("--seed", type=int, default=0, help="reset seed")
+        p.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
+                       help="an EnvSettings field (repeatable), e.g. swing_rotation_correction=true")
         p.set_defaults(run=run)
         if name == "demo":
             p.add_argument("--video", help="write a GIF here (e.g. out.gif)")

@@ -130,6 +130,13 @@ class EnvSettings:
     path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
     push and the legs' restoring forces squeeze unevenly."""
 
+    swing_rotation_correction: bool = False
+    """The swinging toe follows its path in the world also when the body is turned off its plan
+    (the measured orientation in :meth:`climb_env.gait.GaitController.joint_targets`), not only
+    when it is displaced. Off, a body pitched 1 deg lifts a toe 0.6 m from its centre by ~1 cm: the
+    toe lands off its foothold, still moving, and slides at a few newtons (docs/ARCHITECTURE.md,
+    Executed safety)."""
+
     known_servo_gains: bool = False
     """Set-points through the servos' actual P gains (``stiffness_scale`` of a randomised reset
     times the nominal ones), as on a robot whose servos were identified, instead of the planner's

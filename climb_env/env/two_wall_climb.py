@@ -525,8 +525,10 @@ class TwoWallClimbEnv(gym.Env):
         forces = self._forces_of(values, command)
         footholds = self._footholds.positions if self.settings.measured_footholds else None
         try:
-            targets = self.controller.joint_targets(step, forces, self._readout.body.position - command.com,
-                                                    footholds, self._tracking.active_correction)
+            body = self._readout.body
+            targets = self.controller.joint_targets(
+                step, forces, body.position - command.com, footholds, self._tracking.active_correction,
+                body.rotation_body_to_world if self.settings.swing_rotation_correction else None)
         except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach
             self._command = command
             return self._ended(f"kinematics: no servo targets at step {step}: {err}")

@@ -292,7 +292,7 @@ class GaitController:
         return end  # preload
 
     def joint_targets(self, step: int, forces, body_error=None, footholds=None,
-                      correction=None) -> np.ndarray:
+                      correction=None, body_rotation=None) -> np.ndarray:
         """Servo targets at ``step`` realising ``forces`` (6, 3) [N, wall on toe, world frame] at the
         stance legs (a lifted leg's row is ignored: it exerts none). During ``unload`` and
         ``preload`` the commanded forces blend from those of the phase's first step to ``forces``
@@ -301,7 +301,9 @@ class GaitController:
         ``body_error`` (3,) [m], the measured minus the planned body position, moves the swing
         leg's target so that its toe follows its path in the world, not relative to the planned
         body: otherwise each new foothold lands off by the body's error, the next equilibrium
-        sits further off, and the error grows round after round.
+        sits further off, and the error grows round after round. ``body_rotation`` (3, 3), the
+        measured body orientation, corrects the swing toe for the body's turn as well: the toe hangs
+        0.3-0.7 m from the body's centre, and a body pitched 1 deg off its plan lifts it by ~1 cm.
 
         ``footholds`` (6, 3) [m, world frame], where each toe on the wall stands as measured (NaN
         rows: not known, the plan's), replaces the planned toes of the legs on the wall: the
@@ -331,7 +333,12 @@ class GaitController:
             leg, inverse = command.swing_leg, self._swing_inverse.get(step)
             if inverse is None:
                 inverse = self._swing_inverse[step] = np.linalg.inv(self._kinematics(step)[2][leg])
-            targets[leg] -= fade * (inverse @ np.asarray(body_error, dtype=float))
+            toe_error = np.asarray(body_error, dtype=float)
+            if body_rotation is not None:  # where the turned body carries the toe: (R - R_planned) r
+                planned = command.rotation_body_to_world
+                toe_error = toe_error + (np.asarray(body_rotation, dtype=float) - planned) @ (
+                    planned.T @ (command.toes[leg] - command.com))
+            targets[leg] -= fade * (inverse @ toe_error)
         return targets
 
     def _standing_toes(self, command: Command, footholds) -> dict[int, np.ndarray] | None:

@@ -1,4 +1,5 @@
-"""The command line: compare-plan agrees with the plan, demo writes a GIF, studies take settings."""
+"""The command line: compare-plan agrees with the plan, demo writes a GIF, episodes and studies take
+settings."""
 
 import pytest
 
@@ -28,3 +29,9 @@ def test_robustness_takes_environment_settings_and_refuses_a_misspelt_one_before
     with pytest.raises(TypeError, match="known_servo_gains"):   # the message lists the valid fields
         main(["robustness", "--seeds", "1", "--set", "known_servo_gain=true", "--out", str(tmp_path)])
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("command", ["demo", "compare-plan"])
+def test_episode_commands_pass_settings_to_the_environment_and_refuse_a_misspelt_one(command):
+    with pytest.raises(TypeError, match="swing_rotation_correction"):   # the valid fields are listed
+        main([command, "--scenario", "parallel", "--set", "swing_rotation=true"])

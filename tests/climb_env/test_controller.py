@@ -7,7 +7,7 @@ import pytest
 from climb_env import shipped_plan
 from climb_env.gait import PHASES, SWING_PHASES, GaitController, GaitTiming
 from climb_env.sim import wall_offsets
-from planner import Hexapod
+from planner import Hexapod, rotation_matrix
 
 
 @pytest.fixture(scope="module")
@@ -161,3 +161,25 @@ def test_swing_toe_follows_its_path_in_the_world_when_the_body_is_off(plain_cont
     plain = controller.targets_for(step, np.zeros((6, 3)))
     stance = command.in_stance
     np.testing.assert_allclose(targets[stance], plain[stance], atol=1e-12)
+
+
+def test_swing_toe_follows_its_path_in_the_world_when_the_body_is_turned(plain_controller):
+    """With the body pitched 1 deg (and 3 mm off) its plan, the swing leg's targets given the
+    measured orientation put the toe on its planned path in the world (to first order); given the
+    position alone they leave it where the turned body carries it, ~1 cm off."""
+    controller = plain_controller
+    hexapod, error = controller.hexapod, np.array([-0.002, 0.0, 0.003])
+    step = next(s for s in range(controller.n_steps) if controller.command(s).phase == "approach")
+    command = controller.command(step)
+    leg, planned = command.swing_leg, command.rotation_body_to_world
+    pitch = np.radians(1.0)
+    measured = rotation_matrix([0.0, pitch, 0.0]) @ planned
+    controller.reset(np.zeros((6, 3)))
+    targets = controller.joint_targets(step, np.zeros((6, 3)), error, body_rotation=measured)
+    toe = hexapod.forward_kinematics(leg, targets[leg], measured) + command.com + error
+    np.testing.assert_allclose(toe, command.toes[leg], atol=2e-4)
+    controller.reset(np.zeros((6, 3)))
+    targets = controller.joint_targets(step, np.zeros((6, 3)), error)
+    toe = hexapod.forward_kinematics(leg, targets[leg], measured) + command.com + error
+    lever = np.linalg.norm((command.toes[leg] - command.com)[:2])
+    assert np.linalg.norm(toe - command.toes[leg]) > 0.5 * pitch * lever

@@ -77,10 +77,10 @@ def _lowest_feasible(entry):
     raise AssertionError(f"{entry.name}: no feasible mu on the grid")
 
 
-def _check_margin(name: str) -> None:
+def _check_margin(name: str, **settings) -> None:
     entry = SUITE[name]
     plan, mu = _lowest_feasible(entry)
-    climb = expert_climb(plan, mu)
+    climb = expert_climb(plan, mu, **settings)
     assert climb.climbed, f"{name} at mu = {mu}: {climb.reason}"
     assert climb.min_s_mu >= TARGET_S_MU, f"{name} at mu = {mu}: least measured S_mu {climb.min_s_mu:.2f}"
 
@@ -90,6 +90,14 @@ def test_the_expert_keeps_the_margin_at_the_least_feasible_friction(name):
     """At the least friction its plan is feasible at (S_mu = 1.8), the expert climbs the terrain and
     the least measured S_mu of its loaded stance toes stays above 1.3."""
     _check_margin(name)
+
+
+def test_a_landing_toe_keeps_the_margin_when_the_swing_follows_the_turned_body():
+    """band-1 at its least feasible friction (0.6), where the body is pitched ~1 deg off its plan
+    while a toe swings over the missing band: with the swing corrected for the body's orientation
+    the expert climbs and every loaded toe keeps S_mu >= 1.3 (corrected for its position only, the
+    toe landed 1 cm off its path, still moving, and slid 7 mm at a few newtons: S_mu 1.00)."""
+    _check_margin("band-1", swing_rotation_correction=True)
 
 
 @pytest.mark.slow
