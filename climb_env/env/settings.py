@@ -134,8 +134,9 @@ class EnvSettings:
     """The swinging toe follows its path in the world also when the body is turned off its plan
     (the measured orientation in :meth:`climb_env.gait.GaitController.joint_targets`), not only
     when it is displaced. Off, a body pitched 1 deg lifts a toe 0.6 m from its centre by ~1 cm: the
-    toe lands off its foothold, still moving, and slides at a few newtons (docs/ARCHITECTURE.md,
-    Executed safety)."""
+    toe lands off its foothold, still moving, and slides at a few newtons. On, the margin study's
+    least S_mu rises from 1.00 to 1.47, but a random agent inside the safety filter keeps less
+    margin (docs/ARCHITECTURE.md, Executed safety)."""
 
     known_servo_gains: bool = False
     """Set-points through the servos' actual P gains (``stiffness_scale`` of a randomised reset
