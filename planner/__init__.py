@@ -7,6 +7,20 @@ Layers (each imports only those above it in this list): ``errors``, ``status``, 
 ``model`` (robot, rotations, stance, stiffness eq. 1-6, safety factors eq. 7-8) and ``terrain``;
 ``force`` (section IV-B) and ``posture`` (section IV-A), both on ``conic`` (Clarabel); ``gait``;
 ``climb`` (the two steps together); ``feasibility`` and ``plots``; ``__main__`` (the CLI).
+
+The paper in the code (the whole table, with the sections and figures: docs/ARCHITECTURE.md):
+
+* eq. 1 limb stiffness ``model.stiffness.limb_stiffness``; eq. 2 the servo gains
+  ``HexapodParams.joint_stiffness``; eq. 3-6 the whole-body stiffness model
+  ``stiffness.whole_body_stiffness``, ``wrench_maps``, ``toe_forces``, ``wall_deflections``,
+  ``joint_targets`` (in force space ``force.rows.StanceMatrices.equilibrium``);
+* eq. 7 ``model.safety.critical_friction``, ``friction_margin``; eq. 8 ``safety_factors``,
+  ``stiffness.joint_torques``; eq. 9 ``model.rotation.linearized_rotation`` (the MICP's
+  ``linearized_rotation_rows``);
+* constraints A, B ``posture.formulation.variable_bounds``, ``step_rows``; C ``workspace_cones``;
+  D ``region_choices``; E ``Hexapod.inverse_kinematics``; F ``limb_stiffness``; G, H the
+  equilibrium rows of ``force.rows.ContactRows``; I, J, K ``ContactRows.fill`` in
+  ``force.planner.ForcePlanner``.
 """
 
 from planner.climb import ClimbPlan, PlanStatistics, Replan, plan_climb, replan_forces, replan_remaining
