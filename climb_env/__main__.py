@@ -35,7 +35,7 @@ def make_plans(args: argparse.Namespace) -> int:
 def _make_env(args: argparse.Namespace, render_mode: str | None = None):
     from climb_env import TwoWallClimbEnv
 
-    return TwoWallClimbEnv(args.scenario, mu=args.mu, render_mode=render_mode, **dict(args.set or []))
+    return TwoWallClimbEnv(args.scenario, mu=args.mu, render_mode=render_mode, **_settings(args))
 
 
 def demo(args: argparse.Namespace) -> int:
@@ -83,16 +83,29 @@ def _setting(text: str) -> tuple[str, object]:
     return key.strip(), yaml.safe_load(value)
 
 
+def _add_settings_argument(parser: argparse.ArgumentParser, example: str) -> None:
+    parser.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
+                        help=f"an EnvSettings field for every episode (repeatable), e.g. {example}")
+
+
+def _settings(args: argparse.Namespace, **fields) -> dict:
+    """The EnvSettings fields of ``--set`` (and ``fields``), checked: a misspelt one fails here, with
+    the valid names, before any planning or episode."""
+    from climb_env import EnvSettings
+
+    settings = {**fields, **dict(args.set or [])}
+    EnvSettings().replace(**settings)
+    return settings
+
+
 def margin(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from climb_env import EnvSettings
     from climb_env.studies.margin import margin_study
     from planner import ForceSettings, terrain_suite
     from planner.feasibility import parse_range
 
-    settings = dict(args.set or [])
-    EnvSettings().replace(**settings)  # a misspelt field fails here, before any planning
+    settings = _settings(args)
     suite = terrain_suite(args.seed, args.per_family)
     if args.families:
         wanted = set(args.families.split(","))
@@ -117,12 +130,10 @@ def margin(args: argparse.Namespace) -> int:
 
 
 def robustness(args: argparse.Namespace) -> int:
-    from climb_env import EnvSettings
     from climb_env.studies.robustness import AGENTS, robustness_study
 
     options = {} if args.max_force_change is None else {"max_force_change": args.max_force_change}
-    env_options = {"replan": args.replan, **dict(args.set or [])}
-    EnvSettings().replace(**env_options)  # a misspelt field fails here, before any episode
+    env_options = _settings(args, replan=args.replan)
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
                              args.s_mu, backend=backend_from(args), filter_options=options,
                              env_options=env_options)
@@ -149,8 +160,7 @@ def main(argv: list[str] | None = None) -> int:
                        help="built-in walls (their shipped plan)")
         p.add_argument("--mu", type=float, help="override the walls' friction coefficient")
         p.add_argument("--seed", type=int, default=0, help="reset seed")
-        p.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
-                       help="an EnvSettings field (repeatable), e.g. swing_rotation_correction=true")
+        _add_settings_argument(p, "swing_rotation_correction=true")
         p.set_defaults(run=run)
         if name == "demo":
             p.add_argument("--video", help="write a GIF here (e.g. out.gif)")
@@ -175,9 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     p_margin.add_argument("--mus", default="0.3,0.4,0.5,0.6,0.7,0.8,1.0,1.2",
                           help="friction grid, a,b,c or start:stop:step")
     p_margin.add_argument("--s-mu", type=float, default=1.8, help="S_mu the plans are made with")
-    p_margin.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
-                          help="an EnvSettings field for every episode (repeatable), e.g. "
-                               "measured_footholds=false")
+    _add_settings_argument(p_margin, "measured_footholds=false")
     add_backend_arguments(p_margin)
     p_margin.add_argument("--out", default="runs/margin",
                           help="output folder (plans are cached in OUT/plans, finished climbs in "
@@ -200,9 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     p_robust.add_argument("--replan", choices=["round"], default=None,
                           help="re-plan the remaining rounds at every round boundary (the environment's "
                                "replan keyword; default: the fixed plan)")
-    p_robust.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
-                          help="an EnvSettings field for every episode (repeatable), e.g. "
-                               "known_servo_gains=true")
+    _add_settings_argument(p_robust, "known_servo_gains=true")
     add_backend_arguments(p_robust)
     p_robust.add_argument("--out", default="runs/robustness", help="output folder")
     p_robust.set_defaults(run=robustness)

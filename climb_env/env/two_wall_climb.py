@@ -207,10 +207,13 @@ class TwoWallClimbEnv(gym.Env):
         if key not in self._controllers:
             if len(self._controllers) > 8:  # randomised gaps: keep the nominal one and a few more
                 self._controllers = {k: v for k, v in self._controllers.items() if k == 0.0}
-            footholds = executed_plan(self.plan, widen, self.settings.foothold_margin)
-            self._controllers[key] = GaitController(footholds, self.hexapod, self.sim.control_dt,
-                                                    self.settings.timing, self.settings.gravity_compensation)
+            self._controllers[key] = self._executor(self.plan, widen)
         return self._controllers[key]
+
+    def _executor(self, plan: ClimbPlan, widen: float) -> GaitController:
+        """The gait executor of ``plan`` on walls ``widen`` [m] farther apart, with the settings'."""
+        return GaitController(executed_plan(plan, widen, self.settings.foothold_margin), self.hexapod,
+                              self.sim.control_dt, self.settings.timing, self.settings.gravity_compensation)
 
     def _draw(self, bounds) -> float | None:
         return None if bounds is None else float(self.np_random.uniform(*bounds))
@@ -477,9 +480,7 @@ class TwoWallClimbEnv(gym.Env):
                       posture_time=result.posture_time, force_time=result.force_time, nodes=result.nodes,
                       gap=result.gap)
         if result.found:
-            controller = GaitController(executed_plan(result.plan, widen, self.settings.foothold_margin),
-                                        self.hexapod, self.sim.control_dt, self.settings.timing,
-                                        self.settings.gravity_compensation)
+            controller = self._executor(result.plan, widen)
             controller.reset(self.controller.last_forces)
             controller.joint_stiffness = self.controller.joint_stiffness
             self.controller, self.current_plan = controller, result.plan
