@@ -12,6 +12,7 @@ move with ``normal_weight`` on the nominal stance.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -64,6 +65,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5, help="passes of the fast path over them")
     parser.add_argument("--sweep", action="store_true", help="also sweep normal_weight")
     args = parser.parse_args()
+    print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
     hexapod = Hexapod()
     rng = np.random.default_rng(0)
@@ -104,6 +106,7 @@ def main() -> None:
     print(f"{'fast path, Clarabel API, updated':34}{projection.nx:>10}{projection.m:>13}{fast_proj:>11.3f}"
           f"{naive_proj / fast_proj:>9.2f}x")
     print(f"  target <= 0.3 ms per projection: {'met' if fast_proj <= 0.3 else 'NOT met'}")
+    print(f"load average after the run: {os.getloadavg()[0]:.2f}")
 
     if args.sweep:
         stance = nominal_stance(hexapod)
