@@ -130,13 +130,16 @@ class EnvSettings:
     path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
     push and the legs' restoring forces squeeze unevenly."""
 
-    swing_rotation_correction: bool = False
+    swing_rotation_correction: bool = True
     """The swinging toe follows its path in the world also when the body is turned off its plan
-    (the measured orientation in :meth:`climb_env.gait.GaitController.joint_targets`), not only
-    when it is displaced. Off, a body pitched 1 deg lifts a toe 0.6 m from its centre by ~1 cm: the
-    toe lands off its foothold, still moving, and slides at a few newtons. On, the margin study's
-    least S_mu rises from 1.00 to 1.47, but a random agent inside the safety filter keeps less
-    margin (docs/ARCHITECTURE.md, Executed safety)."""
+    (the body's turn in :meth:`climb_env.gait.GaitController.joint_targets`), not only when it is
+    displaced. Off, a body pitched 1 deg lifts a toe 0.6 m from its centre by ~1 cm: the toe lands
+    off its foothold, still moving, and slides at a few newtons (docs/ARCHITECTURE.md, Executed
+    safety)."""
+    swing_turn_time_constant: float = 0.3
+    """Time constant [s] of the low-pass on the body's measured turn that the swinging toe follows
+    (:class:`climb_env.gait.TurnFilter`; 0: the turn as measured). Unfiltered, a body rocked by
+    random stance forces swings the leg with it and the leg's inertia rocks it further."""
 
     known_servo_gains: bool = False
     """Set-points through the servos' actual P gains (``stiffness_scale`` of a randomised reset
@@ -258,6 +261,7 @@ class EnvSettings:
                 ("residual_scale", lambda x: x > 0, "be positive [N]"),
                 ("force_tracking_gain", lambda x: 0 <= x <= 1, "be a fraction per step in [0, 1]"),
                 ("force_tracking_limit", lambda x: x >= 0, "be non-negative [N]"),
+                ("swing_turn_time_constant", lambda x: x >= 0, "be a non-negative time constant [s]"),
                 ("replan_time_limit", lambda x: x > 0, "be positive [s]"),
                 ("internal_scale", lambda x: x > 0, "be positive [N]"),
                 ("expert_min_normal_force", lambda x: 0 <= x <= high,

@@ -69,7 +69,15 @@ from climb_env.env.rewards import (
 from climb_env.env.settings import EnvSettings
 from climb_env.env.slip import SlipTracker
 from climb_env.errors import InvalidValueError
-from climb_env.gait import PHASES, Command, ForceTracking, GaitController, MeasuredFootholds, executed_plan
+from climb_env.gait import (
+    PHASES,
+    Command,
+    ForceTracking,
+    GaitController,
+    MeasuredFootholds,
+    TurnFilter,
+    executed_plan,
+)
 from climb_env.plan_store import make_plan, shipped_plan
 from climb_env.sim import NO_DISPLAY, ClimbSim, Readout, display_available
 from planner import (
@@ -181,6 +189,8 @@ class TwoWallClimbEnv(gym.Env):
         self._slip = SlipTracker()
         self._footholds = MeasuredFootholds(settings.slip_load)
         self._tracking = ForceTracking(settings.force_tracking_gain, settings.force_tracking_limit)
+        self._turn = (TurnFilter(settings.swing_turn_time_constant, 1.0 / settings.control_hz)
+                      if settings.swing_rotation_correction else None)
 
     @staticmethod
     def _plan(scenario, plan: ClimbPlan | None, rounds: int | None) -> ClimbPlan:
@@ -277,6 +287,8 @@ class TwoWallClimbEnv(gym.Env):
         self._slip.reset(toes.ravel().tolist())
         self._footholds.reset(toes)
         self._tracking.reset()
+        if self._turn is not None:
+            self._turn.reset()
         self._read()
         self._progress = self._path.progress(self._readout.body.position, self._segment())
         return self._observation(), self._info(0.0)
@@ -527,9 +539,10 @@ class TwoWallClimbEnv(gym.Env):
         footholds = self._footholds.positions if self.settings.measured_footholds else None
         try:
             body = self._readout.body
-            targets = self.controller.joint_targets(
-                step, forces, body.position - command.com, footholds, self._tracking.active_correction,
-                body.rotation_body_to_world if self.settings.swing_rotation_correction else None)
+            turn = (None if self._turn is None
+                    else self._turn.update(body.rotation_body_to_world, command.rotation_body_to_world))
+            targets = self.controller.joint_targets(step, forces, body.position - command.com, footholds,
+                                                    self._tracking.active_correction, turn)
         except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach
             self._command = command
             return self._ended(f"kinematics: no servo targets at step {step}: {err}")

@@ -4,6 +4,7 @@ footholds as executed."""
 from climb_env.gait.controller import PHASES, SWING_PHASES, Command, GaitController, GaitTiming, Segment
 from climb_env.gait.footholds import FOOTHOLD_MARGIN, MeasuredFootholds, executed_plan
 from climb_env.gait.tracking import ForceTracking
+from climb_env.gait.turn import TurnFilter
 
 __all__ = ["FOOTHOLD_MARGIN", "PHASES", "SWING_PHASES", "Command", "ForceTracking", "GaitController",
-           "GaitTiming", "MeasuredFootholds", "Segment", "executed_plan"]
+           "GaitTiming", "MeasuredFootholds", "Segment", "TurnFilter", "executed_plan"]

@@ -292,7 +292,7 @@ class GaitController:
         return end  # preload
 
     def joint_targets(self, step: int, forces, body_error=None, footholds=None,
-                      correction=None, body_rotation=None) -> np.ndarray:
+                      correction=None, body_turn=None) -> np.ndarray:
         """Servo targets at ``step`` realising ``forces`` (6, 3) [N, wall on toe, world frame] at the
         stance legs (a lifted leg's row is ignored: it exerts none). During ``unload`` and
         ``preload`` the commanded forces blend from those of the phase's first step to ``forces``
@@ -301,9 +301,11 @@ class GaitController:
         ``body_error`` (3,) [m], the measured minus the planned body position, moves the swing
         leg's target so that its toe follows its path in the world, not relative to the planned
         body: otherwise each new foothold lands off by the body's error, the next equilibrium
-        sits further off, and the error grows round after round. ``body_rotation`` (3, 3), the
-        measured body orientation, corrects the swing toe for the body's turn as well: the toe hangs
-        0.3-0.7 m from the body's centre, and a body pitched 1 deg off its plan lifts it by ~1 cm.
+        sits further off, and the error grows round after round. ``body_turn`` (3,) [rad, rotation
+        vector, world frame], the body's turn from its planned orientation (measured, possibly
+        low-pass filtered: :class:`climb_env.gait.TurnFilter`), corrects the swing toe for the turn
+        as well, along the wall: the toe hangs 0.3-0.7 m from the body's centre, and a body pitched
+        1 deg off its plan lifts it by ~1 cm.
 
         ``footholds`` (6, 3) [m, world frame], where each toe on the wall stands as measured (NaN
         rows: not known, the plan's), replaces the planned toes of the legs on the wall: the
@@ -334,10 +336,14 @@ class GaitController:
             if inverse is None:
                 inverse = self._swing_inverse[step] = np.linalg.inv(self._kinematics(step)[2][leg])
             toe_error = np.asarray(body_error, dtype=float)
-            if body_rotation is not None:  # where the turned body carries the toe: (R - R_planned) r
-                planned = command.rotation_body_to_world
-                toe_error = toe_error + (np.asarray(body_rotation, dtype=float) - planned) @ (
-                    planned.T @ (command.toes[leg] - command.com))
+            if body_turn is not None:
+                # where the turned body carries the toe (to first order), along the wall only: the
+                # approach brings the toe onto the wall, and a correction along the normal decided
+                # whether a landing toe touched it at all (one ended 0.2 mm short and the preload
+                # loaded a toe in the air)
+                shift = np.cross(np.asarray(body_turn, dtype=float), command.toes[leg] - command.com)
+                normal = command.normals[leg]
+                toe_error = toe_error + shift - (normal @ shift) * normal
             targets[leg] -= fade * (inverse @ toe_error)
         return targets
 

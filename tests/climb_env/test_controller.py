@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from climb_env import shipped_plan
-from climb_env.gait import PHASES, SWING_PHASES, GaitController, GaitTiming
+from climb_env.gait import PHASES, SWING_PHASES, GaitController, GaitTiming, TurnFilter
 from climb_env.sim import wall_offsets
 from planner import Hexapod, rotation_matrix
 
@@ -163,23 +163,29 @@ def test_swing_toe_follows_its_path_in_the_world_when_the_body_is_off(plain_cont
     np.testing.assert_allclose(targets[stance], plain[stance], atol=1e-12)
 
 
-def test_swing_toe_follows_its_path_in_the_world_when_the_body_is_turned(plain_controller):
-    """With the body pitched 1 deg (and 3 mm off) its plan, the swing leg's targets given the
-    measured orientation put the toe on its planned path in the world (to first order); given the
-    position alone they leave it where the turned body carries it, ~1 cm off."""
+def test_swing_toe_follows_its_path_along_the_wall_when_the_body_is_turned(plain_controller):
+    """With the body pitched and yawed 1 deg (and 3 mm off) its plan, the swing leg's targets given
+    the measured turn put the toe on its planned path along the wall (to first order) and leave the
+    turn's shift along the wall's normal to the approach; given the position alone they leave the
+    toe where the turned body carries it, ~1 cm off."""
     controller = plain_controller
     hexapod, error = controller.hexapod, np.array([-0.002, 0.0, 0.003])
     step = next(s for s in range(controller.n_steps) if controller.command(s).phase == "approach")
     command = controller.command(step)
     leg, planned = command.swing_leg, command.rotation_body_to_world
-    pitch = np.radians(1.0)
-    measured = rotation_matrix([0.0, pitch, 0.0]) @ planned
+    angle = np.radians(1.0)
+    measured = rotation_matrix([0.0, angle, angle]) @ planned
     controller.reset(np.zeros((6, 3)))
-    targets = controller.joint_targets(step, np.zeros((6, 3)), error, body_rotation=measured)
-    toe = hexapod.forward_kinematics(leg, targets[leg], measured) + command.com + error
-    np.testing.assert_allclose(toe, command.toes[leg], atol=2e-4)
+    turn = TurnFilter(0.0, 1.0 / 30.0).update(measured, planned)  # unfiltered: the measured turn
+    targets = controller.joint_targets(step, np.zeros((6, 3)), error, body_turn=turn)
+    off = hexapod.forward_kinematics(leg, targets[leg], measured) + command.com + error - command.toes[leg]
+    normal = command.normals[leg]
+    along_normal = normal @ np.cross(turn, command.toes[leg] - command.com)
+    assert abs(along_normal) > 2e-3  # the case carries a shift along the normal
+    np.testing.assert_allclose(off - (normal @ off) * normal, 0.0, atol=2e-4)
+    assert normal @ off == pytest.approx(along_normal, abs=2e-4)
     controller.reset(np.zeros((6, 3)))
     targets = controller.joint_targets(step, np.zeros((6, 3)), error)
     toe = hexapod.forward_kinematics(leg, targets[leg], measured) + command.com + error
     lever = np.linalg.norm((command.toes[leg] - command.com)[:2])
-    assert np.linalg.norm(toe - command.toes[leg]) > 0.5 * pitch * lever
+    assert np.linalg.norm(toe - command.toes[leg]) > 0.5 * angle * lever
