@@ -132,7 +132,9 @@ def margin(args: argparse.Namespace) -> int:
 def robustness(args: argparse.Namespace) -> int:
     from climb_env.studies.robustness import AGENTS, robustness_study
 
-    options = {} if args.max_force_change is None else {"max_force_change": args.max_force_change}
+    options = {name: value for name, value in (("max_force_change", args.max_force_change),
+                                               ("loaded_min_normal_force", args.loaded_min_normal_force))
+               if value is not None}
     env_options = _settings(args, replan=args.replan)
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
                              args.s_mu, backend=backend_from(args), filter_options=options,
@@ -160,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
                        help="built-in walls (their shipped plan)")
         p.add_argument("--mu", type=float, help="override the walls' friction coefficient")
         p.add_argument("--seed", type=int, default=0, help="reset seed")
-        _add_settings_argument(p, "swing_rotation_correction=true")
+        _add_settings_argument(p, "known_servo_gains=true")
         p.set_defaults(run=run)
         if name == "demo":
             p.add_argument("--video", help="write a GIF here (e.g. out.gif)")
@@ -205,6 +207,10 @@ def main(argv: list[str] | None = None) -> int:
     p_robust.add_argument("--max-force-change", type=float, default=None,
                           help="the safety filter's rate bound [N per force component and step] "
                                "(default: the filter's; inf: none)")
+    p_robust.add_argument("--loaded-min-normal-force", type=float, default=None,
+                          help="the safety filter's floor on every stance toe's normal force where that "
+                               "is safe [N] (default: the environment's expert_min_normal_force; 0: only "
+                               "the plain 2 N floor)")
     p_robust.add_argument("--replan", choices=["round"], default=None,
                           help="re-plan the remaining rounds at every round boundary (the environment's "
                                "replan keyword; default: the fixed plan)")

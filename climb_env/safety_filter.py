@@ -7,7 +7,11 @@ by the nearest forces (least squares, :class:`planner.ForceProjector`) that
 * balance the robot's weight (equilibrium, eq. 3-6 of the paper),
 * lie in the friction cone shrunk by ``s_mu``: ``||f_t|| <= (mu / s_mu) f_n``,
 * keep every joint torque within ``tau_max / s_tau``,
-* push each stance toe with at least ``min_normal_force``,
+* push each stance toe with at least ``loaded_min_normal_force`` where such forces are safe (the
+  expert's floor, ``expert_min_normal_force``: 20 N by default), else ``min_normal_force``. A toe
+  commanded 2 N carries nothing once realised: a random agent's proposals projected onto the 2 N
+  floor left a toe at 0 N on the angled walls, and loaded again it slid 2 cm (measured S_mu 1.00;
+  1.59 with the 20 N floor),
 * and, with ``max_force_change``, stay within it of the forces the toes exert now (measured),
   componentwise in each contact frame: a rate bound on what one control step asks for (dropped,
   and reported, where it and the safe set do not meet).
@@ -33,6 +37,7 @@ Keys added to ``info`` at every step:
 ``filter_intervened``  whether the filter changed the proposal (by more than ``INTERVENTION`` N)
 ``filter_interventions`` how many steps of this episode it changed
 ``filter_rate_bound_met`` whether the applied forces are within the rate bound (True without one)
+``filter_min_normal_force`` the floor the applied forces keep: the loaded one, or the lower [N]
 ====================== =====================================================================
 
 The safe forces must also fit the action's force range, so the projection includes it as a box
@@ -73,18 +78,25 @@ class SafetyFilter(gym.ActionWrapper):
         s_mu: friction safety factor the cone is shrunk by (>= 1; the paper uses 1.8).
         s_tau: torque safety factor, joint torques within ``tau_max / s_tau`` (>= 1).
         min_normal_force: least normal force at each stance toe [N] (>= 0).
+        loaded_min_normal_force: least normal force at each stance toe where such forces are safe
+            [N] (None: the environment's ``expert_min_normal_force``; at most ``min_normal_force``:
+            the one floor).
         max_force_change: the rate bound [N per force component per control step] (None: none).
     """
 
     def __init__(self, env: gym.Env, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
                  min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE,
-                 max_force_change: float | None = None) -> None:
+                 max_force_change: float | None = None,
+                 loaded_min_normal_force: float | None = None) -> None:
         super().__init__(env)
+        base = env.unwrapped
+        if loaded_min_normal_force is None and hasattr(base, "settings"):
+            loaded_min_normal_force = base.settings.expert_min_normal_force
         for name, value, low in (("s_mu", s_mu, 1.0), ("s_tau", s_tau, 1.0),
-                                 ("min_normal_force", min_normal_force, 0.0)):
+                                 ("min_normal_force", min_normal_force, 0.0),
+                                 ("loaded_min_normal_force", loaded_min_normal_force or 0.0, 0.0)):
             if not np.isfinite(value) or value < low:
                 raise InvalidValueError(f"SafetyFilter {name}", value, f"be a number >= {low}")
-        base = env.unwrapped
         for method in ("measured_stance", "action_to_forces", "forces_to_action", "action_mapping",
                        "hexapod"):
             if not hasattr(base, method):
@@ -95,6 +107,10 @@ class SafetyFilter(gym.ActionWrapper):
         self.min_normal_force = float(min_normal_force)
         mapping = base.action_mapping
         self._min_normal = max(self.min_normal_force, mapping.normal_force_range[0])
+        self.loaded_min_normal_force = float(loaded_min_normal_force or 0.0)
+        # the floors tried in turn: the loaded one where it is feasible, then the plain one
+        self._floors = tuple(dict.fromkeys((min(max(self.loaded_min_normal_force, self._min_normal),
+                                                mapping.normal_force_range[1]), self._min_normal)))
         self._max_normal, self._max_tangent = mapping.normal_force_range[1], mapping.tangent_force_max
         self.max_force_change = (float(max_force_change) if max_force_change is not None
                                  else math.inf)
@@ -131,9 +147,12 @@ class SafetyFilter(gym.ActionWrapper):
             stance = base.measured_stance()
             forces = np.asarray(base.action_to_forces(proposed), dtype=float)
             reference = base.measured_contact_forces() if math.isfinite(self.max_force_change) else None
-            result = self.projector.project(stance, forces, self.s_mu, self.s_tau, self._min_normal,
-                                            self._max_normal, self._max_tangent, reference,
-                                            self.max_force_change)
+            for floor in self._floors:
+                result = self.projector.project(stance, forces, self.s_mu, self.s_tau, floor,
+                                                self._max_normal, self._max_tangent, reference,
+                                                self.max_force_change)
+                if result.feasible:
+                    break
             safe, applied, clipped = self._to_action(result, proposed, stance.in_stance)
         except Exception as error:  # noqa: BLE001 -- the filter must not end an episode
             reason = f"the filter passed the action through: {type(error).__name__}: {error}"
@@ -141,7 +160,8 @@ class SafetyFilter(gym.ActionWrapper):
             self._report = {"filter_correction": 0.0, "filter_feasible": False, "filter_reason": reason,
                             "filter_s_mu": float("nan"), "filter_s_tau": float("nan"),
                             "filter_time": time.perf_counter() - start, "filter_intervened": False,
-                            "filter_interventions": self._interventions, "filter_rate_bound_met": False}
+                            "filter_interventions": self._interventions, "filter_rate_bound_met": False,
+                            "filter_min_normal_force": float("nan")}
             return proposed
         reason = result.reason
         if clipped:  # only the least-violating forces of an infeasible stance can leave the box
@@ -155,7 +175,7 @@ class SafetyFilter(gym.ActionWrapper):
                         "filter_reason": reason, "filter_s_mu": result.s_mu, "filter_s_tau": result.s_tau,
                         "filter_time": time.perf_counter() - start, "filter_intervened": intervened,
                         "filter_interventions": self._interventions,
-                        "filter_rate_bound_met": result.rate_bound_met}
+                        "filter_rate_bound_met": result.rate_bound_met, "filter_min_normal_force": floor}
         return safe
 
     def _to_action(self, result: ProjectionResult, proposed: np.ndarray,

@@ -106,7 +106,7 @@ class RobustnessStudy:
     episodes: tuple[RobustEpisode, ...]
     s_mu: float
     filter_options: dict = field(default_factory=dict)
-    """The random agent's further :class:`~climb_env.SafetyFilter` keywords (its rate bound)."""
+    """The random agent's further :class:`~climb_env.SafetyFilter` keywords (its rate bound, its floor)."""
     env_options: dict = field(default_factory=dict)
     """Further environment keywords of every episode (``replan``)."""
 
@@ -149,7 +149,8 @@ def robustness_study(scenarios: Sequence[str], seeds: int = 20, agents: Sequence
                      filter_options: dict | None = None, env_options: dict | None = None) -> RobustnessStudy:
     """Run ``seeds`` episodes (reset seeds 0 .. seeds-1) of each agent on each built-in scenario,
     over ``backend`` (default: local processes, ``processes`` of them); ``filter_options`` are
-    further keywords of the random agent's :class:`~climb_env.SafetyFilter` (``max_force_change``),
+    further keywords of the random agent's :class:`~climb_env.SafetyFilter` (``max_force_change``,
+    ``loaded_min_normal_force``),
     ``env_options`` of every episode's environment (``replan``)."""
     for scenario in scenarios:
         shipped_plan(scenario)  # an unknown name fails here, not in a worker

@@ -7,8 +7,9 @@ import pybullet as pb
 import pytest
 
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
+from climb_env import SafetyFilter, TwoWallClimbEnv
 from climb_env.sim import ROLLING_FRICTION, TOE_FRICTION
-from climb_env.studies import expert_climb
+from climb_env.studies import expert_climb, play
 from climb_env.studies.margin import MUS, TARGET_S_MU
 from climb_env.studies.robustness import robustness_study
 from planner import PostureSettings, plan_climb, replan_forces, terrain_suite
@@ -94,10 +95,13 @@ def test_the_expert_keeps_the_margin_at_the_least_feasible_friction(name):
 
 def test_a_landing_toe_keeps_the_margin_when_the_swing_follows_the_turned_body():
     """band-1 at its least feasible friction (0.6), where the body is pitched ~1 deg off its plan
-    while a toe swings over the missing band: with the swing corrected for the body's orientation
-    the expert climbs and every loaded toe keeps S_mu >= 1.3 (corrected for its position only, the
-    toe landed 1 cm off its path, still moving, and slid 7 mm at a few newtons: S_mu 1.00)."""
-    _check_margin("band-1", swing_rotation_correction=True)
+    while a toe swings over the missing band: with the swing corrected for the body's turn (the
+    default) the expert climbs and every loaded toe keeps S_mu >= 1.3; corrected for the body's
+    position only, the toe lands 1 cm off its path, still moving, and slides at a few newtons."""
+    _check_margin("band-1")
+    plan, mu = _lowest_feasible(SUITE["band-1"])
+    uncorrected = expert_climb(plan, mu, swing_rotation_correction=False)
+    assert uncorrected.min_s_mu < TARGET_S_MU, "the case no longer needs the correction: find another"
 
 
 @pytest.mark.slow
@@ -113,6 +117,24 @@ def test_a_random_agent_inside_the_filter_climbs_without_a_fall():
     assert episode.outcome == "climbs", episode.reason
     assert episode.interventions > 0
     assert episode.min_s_mu >= TARGET_S_MU
+
+
+def test_the_filter_keeps_every_stance_toe_loaded_so_none_slides():
+    """A random agent inside the filter on the angled walls (seed 4): with the filter's floor at the
+    expert's 20 N every loaded toe keeps S_mu >= 1.3; with the plain 2 N floor a random proposal
+    leaves a toe at ~0 N, and when the next one loads it again it slides centimetres (S_mu 1.00)."""
+    def least_margin(**filter_options):
+        env = TwoWallClimbEnv("angled")
+        wrapped = SafetyFilter(env, **filter_options)
+        rng = np.random.default_rng([0, 4])  # the robustness study's proposals of seed 4
+        try:
+            return play(wrapped, lambda _: rng.uniform(-1.0, 1.0, 18).astype(np.float32), seed=4)
+        finally:
+            wrapped.close()
+    loaded = least_margin()
+    assert loaded.climbed and loaded.min_s_mu >= TARGET_S_MU, loaded
+    plain = least_margin(loaded_min_normal_force=0.0)
+    assert plain.min_s_mu < TARGET_S_MU and plain.max_slip > 0.01, plain
 
 
 @pytest.mark.slow

@@ -65,12 +65,30 @@ def test_filtered_random_proposals_are_safe_along_an_expert_episode(env, rng):
     assert lifted_seen, "the check never met a stance with a lifted leg"
 
 
+def test_every_stance_toe_is_loaded_where_that_is_safe_else_the_lower_floor_holds(env, rng):
+    """Random proposals come out with every stance toe pushing at least the environment's
+    expert_min_normal_force (20 N); asked for a floor no safe forces reach (150 N on six toes: the
+    torques), the filter keeps the plain floor instead, still safe, and says which floor it kept."""
+    base = env.unwrapped
+    assert base.settings.expert_min_normal_force == 20.0
+    loaded, unreachable = SafetyFilter(env), SafetyFilter(env, loaded_min_normal_force=150.0)
+    loaded.reset(seed=0)
+    for filt, floor in ((loaded, 20.0), (unreachable, 2.0)):
+        safe = filt.action(rng.uniform(-1, 1, size=18).astype(np.float32))
+        report = filt.last_report
+        assert report["filter_feasible"], report["filter_reason"]
+        assert report["filter_min_normal_force"] == floor
+        check_safe(env, base.action_to_forces(safe), 1.8, 1.0, floor)
+    assert not ForcePlanner(base.hexapod, ForceSettings(min_normal_force=150.0)).solve(
+        base.measured_stance()).found  # 150 N is out of reach indeed
+
+
 def test_safe_proposal_passes_unchanged(env):
     filt = SafetyFilter(env)
     filt.reset(seed=0)
     base = env.unwrapped
     stance = base.measured_stance()
-    margin = ForceSettings(s_mu=2.2, min_normal_force=5.0)
+    margin = ForceSettings(s_mu=2.2, min_normal_force=25.0)  # above the filter's loaded floor (20 N)
     safe_forces = ForcePlanner(base.hexapod, margin).solve(stance).forces
     proposal = base.forces_to_action(safe_forces)
     filtered = filt.action(proposal)
