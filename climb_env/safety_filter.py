@@ -79,8 +79,8 @@ class SafetyFilter(gym.ActionWrapper):
         s_tau: torque safety factor, joint torques within ``tau_max / s_tau`` (>= 1).
         min_normal_force: least normal force at each stance toe [N] (>= 0).
         loaded_min_normal_force: least normal force at each stance toe where such forces are safe
-            [N] (None: the environment's ``expert_min_normal_force``; at most ``min_normal_force``:
-            the one floor).
+            [N] (None: the environment's ``expert_min_normal_force``, 20 N by default; where none
+            are, ``min_normal_force`` holds; at or below ``min_normal_force``: that one floor).
         max_force_change: the rate bound [N per force component per control step] (None: none).
     """
 

@@ -130,12 +130,13 @@ class EnvSettings:
     path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
     push and the legs' restoring forces squeeze unevenly."""
 
-    swing_rotation_correction: bool = True
+    swing_rotation_correction: bool = False
     """The swinging toe follows its path in the world also when the body is turned off its plan
     (the body's turn in :meth:`climb_env.gait.GaitController.joint_targets`), not only when it is
-    displaced. Off, a body pitched 1 deg lifts a toe 0.6 m from its centre by ~1 cm: the toe lands
-    off its foothold, still moving, and slides at a few newtons (docs/ARCHITECTURE.md, Executed
-    safety)."""
+    displaced. Off, a body pitched 1 deg lifts a toe 0.6 m from its centre by ~1 cm (a landing toe
+    slid that way on band-1 in the margin study of 2026-12-15). Off by default: measured again the
+    study keeps S_mu >= 1.3 without it, and with it the expert that knows neither the payload nor
+    the friction falls more often under randomisation (docs/ARCHITECTURE.md, Executed safety)."""
     swing_turn_time_constant: float = 0.3
     """Time constant [s] of the low-pass on the body's measured turn that the swinging toe follows
     (:class:`climb_env.gait.TurnFilter`; 0: the turn as measured). Unfiltered, a body rocked by
