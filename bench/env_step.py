@@ -20,13 +20,16 @@ time the bare physics calls inside that same step, so "x bare" compares like wit
 contacts, the same robot state. ``expert_action`` (a force-planner solve at the measured stance)
 is timed separately and reported on its own and together with the step.
 
-Part 3, a cheaper configuration against the reference (240 Hz physics, 8 substeps per control
-step, PyBullet's 50 contact-solver iterations, the Python PD loop): two environments, one of each,
-climb the steps scenario with the expert's actions, their ``env.step`` calls timed alternately (so
-a load change hits both alike); the last line is the ratio of the medians.
+Part 3, the environment's configuration against the reference (240 Hz physics, 8 substeps per
+control step, PyBullet's 50 contact-solver iterations, the toes' friction anchor on, the Python PD
+loop: the environment until 2026-12-19): two environments, one of each, climb the steps scenario
+with the expert's actions, their ``env.step`` calls timed alternately (so a load change hits both
+alike); the last line is the ratio of the medians. The candidate is the environment's defaults
+(:class:`climb_env.EnvSettings`: the anchor off) unless the ``--fast-*`` options say otherwise.
 
     python bench/env_step.py [--samples 300] [--substeps 8] [--env-steps 1500]
-                             [--fast-substeps 8] [--fast-solver-iterations 10]
+                             [--fast-substeps 8] [--fast-solver-iterations 50]
+                             [--fast-friction-anchor | --no-fast-friction-anchor]
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ import time
 import numpy as np
 import pybullet as pb
 
+from climb_env import EnvSettings
 from climb_env.sim import ClimbSim
 from planner import LEFT_LEGS, ForcePlanner, Hexapod, Stance, scenarios
 
@@ -60,9 +64,14 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=300, help="timed control steps per variant")
     parser.add_argument("--substeps", type=int, default=8, help="physics substeps per control step")
     parser.add_argument("--env-steps", type=int, default=1500, help="timed environment steps (parts 2, 3)")
-    parser.add_argument("--fast-substeps", type=int, default=8, help="the candidate's substeps (part 3)")
-    parser.add_argument("--fast-solver-iterations", type=int, default=10,
-                        help="the candidate's contact-solver iterations (part 3)")
+    defaults = EnvSettings()
+    parser.add_argument("--fast-substeps", type=int, default=defaults.substeps,
+                        help="the candidate's substeps (part 3; default: the environment's)")
+    parser.add_argument("--fast-solver-iterations", type=int, default=defaults.solver_iterations,
+                        help="the candidate's contact-solver iterations (part 3; default: the environment's)")
+    parser.add_argument("--fast-friction-anchor", action=argparse.BooleanOptionalAction,
+                        default=defaults.friction_anchor,
+                        help="the candidate's toe friction anchor (part 3; default: the environment's)")
     args = parser.parse_args()
 
     hexapod = Hexapod()
@@ -132,7 +141,8 @@ def main() -> None:
     print()
     bench_env(args.env_steps, args.substeps)
     print()
-    bench_reference(args.env_steps, args.fast_substeps, args.fast_solver_iterations)
+    bench_reference(args.env_steps, args.fast_substeps, args.fast_solver_iterations,
+                    args.fast_friction_anchor)
 
 
 def bench_env(n_steps: int, substeps: int) -> None:
@@ -184,13 +194,16 @@ def bench_env(n_steps: int, substeps: int) -> None:
     print("target: env.step <= 1.30 x bare")
 
 
-def bench_reference(n_steps: int, substeps: int, solver_iterations: int) -> None:
+def bench_reference(n_steps: int, substeps: int, solver_iterations: int, friction_anchor: bool) -> None:
     """Part 3 of the module docstring."""
     from climb_env import TwoWallClimbEnv
 
-    configs = {"reference (8 substeps, 50 iterations)": dict(substeps=8, solver_iterations=50),
-               f"candidate ({substeps} substeps, {solver_iterations} iterations)":
-                   dict(substeps=substeps, solver_iterations=solver_iterations)}
+    anchor = "anchor on" if friction_anchor else "anchor off"
+    configs = {"reference (8 substeps, 50 iterations, anchor on)":
+                   dict(substeps=8, solver_iterations=50, friction_anchor=True),
+               f"candidate ({substeps} substeps, {solver_iterations} iterations, {anchor})":
+                   dict(substeps=substeps, solver_iterations=solver_iterations,
+                        friction_anchor=friction_anchor)}
     envs = {name: TwoWallClimbEnv("steps", **config) for name, config in configs.items()}
     times: dict[str, list[float]] = {name: [] for name in envs}
     try:
@@ -210,7 +223,7 @@ def bench_reference(n_steps: int, substeps: int, solver_iterations: int) -> None
     medians = {name: float(np.median(t)) for name, t in times.items()}
     print(f"TwoWallClimb-v0 'steps', expert actions, {n_steps} steps each, alternating (median per step)")
     for name, median in medians.items():
-        print(f"{name:44s} {1e3 * median:8.3f} ms {1 / median:8.0f} steps/s")
+        print(f"{name:56s} {1e3 * median:8.3f} ms {1 / median:8.0f} steps/s")
     reference, candidate = medians.values()
     print(f"load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print(f"speed-up over the reference: {reference / candidate:.2f}x")

@@ -107,6 +107,10 @@ class EnvSettings:
     solver_iterations: int = 50
     """Iterations of PyBullet's contact solver per physics step (PyBullet's default, 50); fewer make
     a step cheaper (see docs/ARCHITECTURE.md, Simulation)."""
+    friction_anchor: bool = False
+    """Whether the toes carry PyBullet's friction anchor. Off, each toe touches a wall at one point
+    (the paper's point contact); on, a toe's contact keeps up to four points, stale ones included,
+    and the physics costs about 1.7x as much (docs/ARCHITECTURE.md, Simulation)."""
     timing: GaitTiming = GaitTiming()
     """The gait's phase durations and swing clearance: a :class:`GaitTiming`, or a dict of some of its
     fields (the others default); None: the defaults."""

@@ -151,7 +151,7 @@ class TwoWallClimbEnv(gym.Env):
         self.sim = ClimbSim(self.terrain, plan.params,
                             time_step=1.0 / (settings.control_hz * settings.substeps),
                             substeps=settings.substeps, solver_iterations=settings.solver_iterations,
-                            gui=render_mode == "human")
+                            friction_anchor=settings.friction_anchor, gui=render_mode == "human")
         # Only the modes this machine can show: Gymnasium's check_env makes the environment in each.
         modes = [m for m in self.metadata["render_modes"] if m != "human" or display_available()]
         self.metadata = {**self.metadata, "render_modes": modes,

@@ -356,8 +356,8 @@ class GaitController:
         swing, phase = command.swing_leg, command.phase
         if swing >= 0:
             on_wall[swing] = phase in ("unload", "preload")
-        return {leg: footholds[leg] for leg in np.flatnonzero(on_wall).tolist()
-                if np.all(np.isfinite(footholds[leg]))}
+        known = np.isfinite(footholds).all(axis=1)
+        return {leg: footholds[leg] for leg in np.flatnonzero(on_wall & known).tolist()}
 
     def targets_for(self, step: int, forces, toes: dict[int, np.ndarray] | None = None) -> np.ndarray:
         """``q - k^-1 (J^T f + tau_g)`` at the planned pose of ``step`` for ``forces`` (6, 3) [N]

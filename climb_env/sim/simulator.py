@@ -92,6 +92,10 @@ class ClimbSim:
         time_step: physics substep [s]; 1/240 s works, 1/120 s slips (docs/ARCHITECTURE.md, Simulation).
         substeps: physics substeps per control step (:meth:`step`).
         solver_iterations: iterations of PyBullet's contact solver per substep (its default: 50).
+        friction_anchor: whether the toes carry PyBullet's friction anchor (``frictionAnchor``). Off
+            (the default), a toe touches a wall at one point, the paper's point contact; on, its
+            contact manifold keeps up to four points, old ones included (a small patch), and the
+            physics costs about 1.7x as much (docs/ARCHITECTURE.md, Simulation).
         gui: open a PyBullet GUI window instead of a headless DIRECT client (one per process).
 
     The servo gains start at ``params.joint_stiffness`` and ``params.joint_damping``; change them
@@ -100,7 +104,7 @@ class ClimbSim:
 
     def __init__(self, terrain: Terrain, params: HexapodParams | None = None, *,
                  time_step: float = 1.0 / 240.0, substeps: int = 8, solver_iterations: int = 50,
-                 gui: bool = False) -> None:
+                 friction_anchor: bool = False, gui: bool = False) -> None:
         if not (np.isfinite(time_step) and time_step > 0):
             raise InvalidValueError("time_step", time_step, "be a positive number of seconds")
         if int(substeps) != substeps or substeps < 1:
@@ -108,6 +112,7 @@ class ClimbSim:
         if int(solver_iterations) != solver_iterations or solver_iterations < 1:
             raise InvalidValueError("solver_iterations", solver_iterations, "be a positive integer")
         self.solver_iterations = int(solver_iterations)
+        self.friction_anchor = bool(friction_anchor)
         self.params = params if params is not None else HexapodParams()
         self.time_step = float(time_step)
         self.substeps = int(substeps)
@@ -163,13 +168,14 @@ class ClimbSim:
         for link in self._toe_ids:
             pb.changeDynamics(self._robot, link, lateralFriction=TOE_FRICTION,
                               rollingFriction=ROLLING_FRICTION, spinningFriction=ROLLING_FRICTION,
-                              frictionAnchor=1, physicsClientId=c)
+                              frictionAnchor=int(self.friction_anchor), physicsClientId=c)
 
         self._kp = np.tile(np.asarray(self.params.joint_stiffness, dtype=float), N_LEGS)
         self._kd = np.full(N_JOINTS, float(self.params.joint_damping))
         self._tau_max = float(self.params.tau_max)
         self._targets = np.zeros(N_JOINTS)
         self._torque_history: list[list[float]] = []
+        self._torque_array: tuple | None = None   # (history, its length, as an array): _torques()
         self._joint_state_cache: tuple | None = None  # joint states after the last substep
         self._hold = None
         self._push: list | None = None   # [force (3,) world frame [N], control steps left]
@@ -466,7 +472,8 @@ class ClimbSim:
         """Servo torques averaged over the substeps of the last control step, (6, 3) [N m]."""
         if not self._torque_history:
             return np.zeros((N_LEGS, 3))
-        return np.mean(self._torque_history, axis=0).reshape(N_LEGS, 3)
+        torques = self._torques()
+        return (torques.sum(axis=0) / len(torques)).reshape(N_LEGS, 3)   # np.mean's arithmetic
 
     @property
     def peak_torques(self) -> np.ndarray:
@@ -485,9 +492,16 @@ class ClimbSim:
 
     def _abs_torques(self) -> np.ndarray:
         """|torque| of every joint at every substep of the last control step, (substeps, 18) [N m]."""
-        history = self._torque_history
-        flat = np.fromiter(itertools.chain.from_iterable(history), float, len(history) * N_JOINTS)
-        return np.abs(flat, out=flat).reshape(len(history), N_JOINTS)
+        return np.abs(self._torques())
+
+    def _torques(self) -> np.ndarray:
+        """Torque of every joint at every substep of the last control step, (substeps, 18) [N m]:
+        converted once per control step, however many of the properties above read it."""
+        history, cached = self._torque_history, self._torque_array
+        if cached is None or cached[0] is not history or cached[1] != len(history):
+            flat = np.fromiter(itertools.chain.from_iterable(history), float, len(history) * N_JOINTS)
+            cached = self._torque_array = (history, len(history), flat.reshape(len(history), N_JOINTS))
+        return cached[2]
 
     def toe_positions(self) -> np.ndarray:
         """Centres of the toe spheres in the world frame, (6, 3) [m]."""

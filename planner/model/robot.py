@@ -194,6 +194,9 @@ class Hexapod:
         self._hips = self.params.hip_positions()
         self._mount_yaw = np.asarray(self.params.mount_yaw, dtype=float)
         self._hip_rows, self._yaw_list = self._hips.tolist(), self._mount_yaw.tolist()
+        p = self.params
+        self._lower = np.array([-p.coxa_limit, p.femur_limits[0], p.tibia_limits[0]], dtype=float)
+        self._upper = np.array([p.coxa_limit, p.femur_limits[1], p.tibia_limits[1]], dtype=float)
 
     # --- forward kinematics -------------------------------------------------------------
 
@@ -288,7 +291,31 @@ class Hexapod:
         toes = checked_array(toes, (len(legs), 3), "toes")
         if rotation_body_to_world is not None:
             toes = toes @ np.asarray(rotation_body_to_world)   # each row R^T t
-        return np.array([self._leg_angles(leg, toe) for leg, toe in zip(legs, toes.tolist())]).reshape(-1, 3)
+        # _leg_angles on all the legs at once: the same operations elementwise, so the same bits
+        # (tests/planner/test_robot.py), for a fifth of the time; a leg out of reach or beyond
+        # its limits goes through _leg_angles, which raises with the reason
+        p = self.params
+        d = toes - self._hips[legs]
+        dx, dy, height = d[:, 0], d[:, 1], d[:, 2]
+        q1 = (np.arctan2(dy, dx) - self._mount_yaw[legs] + math.pi) % (2 * math.pi) - math.pi
+        rho = np.hypot(dx, dy) - p.coxa_length
+        reach = np.hypot(rho, height)
+        far, near = p.femur_length + p.tibia_length, abs(p.tibia_length - p.femur_length)
+        # Python's float power, as in _leg_angles: numpy's square differs from it in the last bit
+        cos_knee = ((np.array([r**2 for r in reach.tolist()]) - p.femur_length**2 - p.tibia_length**2)
+                    / (2 * p.femur_length * p.tibia_length))
+        q3 = -np.arccos(np.minimum(1.0, np.maximum(-1.0, cos_knee)))
+        # math's sin and cos, as in _leg_angles (numpy's may differ in the last bit)
+        sin3, cos3 = np.array([[math.sin(v), math.cos(v)] for v in q3.tolist()]).reshape(-1, 2).T
+        q2 = (np.arctan2(height, rho)
+              - np.arctan2(p.tibia_length * sin3, p.femur_length + p.tibia_length * cos3))
+        q = np.stack([q1, (q2 + math.pi) % (2 * math.pi) - math.pi, q3], axis=1)
+        in_limits = np.all((self._lower - 1e-9 <= q) & (q <= self._upper + 1e-9), axis=1)
+        within = (reach <= far) & (reach >= near) & in_limits
+        if not within.all():
+            k = int(np.flatnonzero(~within)[0])
+            self._leg_angles(legs[k], toes[k].tolist())   # raises the leg's UnreachableError
+        return q
 
     def _leg_angles(self, leg: int, toe: list[float]) -> list[float]:
         """The closed-form IK of one leg, on plain floats (the body-frame toe relative to the body

@@ -24,11 +24,11 @@ def client():
     pb.disconnect(physicsClientId=cid)
 
 
-def _pushed_toe_slides(client: int, mu: float, normal: float, tangential: float) -> float:
+def _pushed_toe_slides(client: int, mu: float, normal: float, tangential: float, anchor: bool) -> float:
     """How far [m] a toe sphere, pressed onto a wall with ``normal`` [N] and pushed along it with
     ``tangential`` [N] for half a second, moves: the simulator's contact set-up (the toe's and the
-    wall's friction coefficients, friction anchor, no rolling friction), gravity off, the toe
-    carrying a leg's share of the robot's mass and unable to roll."""
+    wall's friction coefficients, the friction anchor as ``anchor`` says, no rolling friction),
+    gravity off, the toe carrying a leg's share of the robot's mass and unable to roll."""
     pb.resetSimulation(physicsClientId=client)
     pb.setGravity(0, 0, 0, physicsClientId=client)
     pb.setPhysicsEngineParameter(fixedTimeStep=1 / 240, physicsClientId=client)
@@ -42,7 +42,7 @@ def _pushed_toe_slides(client: int, mu: float, normal: float, tangential: float)
     toe = pb.createMultiBody(2.0, sphere, basePosition=[radius, 0, 0], physicsClientId=client)
     # welded to its tibia, a toe does not roll: a free sphere pushed at its centre would
     pb.changeDynamics(toe, -1, lateralFriction=TOE_FRICTION, rollingFriction=ROLLING_FRICTION,
-                      spinningFriction=ROLLING_FRICTION, frictionAnchor=1, restitution=0.0,
+                      spinningFriction=ROLLING_FRICTION, frictionAnchor=int(anchor), restitution=0.0,
                       localInertiaDiagonal=[1e3, 1e3, 1e3], physicsClientId=client)
     for _ in range(60):  # pressed on first
         pb.applyExternalForce(toe, -1, [-normal, 0, 0], [radius, 0, 0], pb.WORLD_FRAME,
@@ -58,12 +58,14 @@ def _pushed_toe_slides(client: int, mu: float, normal: float, tangential: float)
     return float(np.linalg.norm((end - start)[1:]))
 
 
+@pytest.mark.parametrize("anchor", [False, True], ids=["point contact (default)", "friction anchor"])
 @pytest.mark.parametrize("mu", [0.5, 1.0])
-def test_contact_friction_is_coulomb(client, mu):
-    """A toe pushed along the wall holds at 5 % below mu f_n and slides at 5 % beyond it."""
+def test_contact_friction_is_coulomb(client, mu, anchor):
+    """A toe pushed along the wall holds at 5 % below mu f_n and slides at 5 % beyond it, with
+    the friction anchor and without it (EnvSettings.friction_anchor)."""
     normal = 50.0
-    assert _pushed_toe_slides(client, mu, normal, 0.95 * mu * normal) < 1e-4
-    assert _pushed_toe_slides(client, mu, normal, 1.05 * mu * normal) > 0.05
+    assert _pushed_toe_slides(client, mu, normal, 0.95 * mu * normal, anchor) < 1e-4
+    assert _pushed_toe_slides(client, mu, normal, 1.05 * mu * normal, anchor) > 0.05
 
 
 def _lowest_feasible(entry):
@@ -116,22 +118,24 @@ def test_a_random_agent_inside_the_filter_climbs_without_a_fall():
     assert episode.min_s_mu >= TARGET_S_MU
 
 
-def test_the_filter_keeps_every_stance_toe_loaded_so_none_slides():
-    """A random agent inside the filter on the angled walls (seed 4): with the filter's floor at the
-    expert's 20 N every loaded toe keeps S_mu >= 1.3; with the plain 2 N floor a random proposal
-    leaves a toe at ~0 N, and when the next one loads it again it slides centimetres (S_mu 1.00)."""
+def test_the_filter_keeps_every_stance_toe_loaded_so_each_keeps_its_margin():
+    """A random agent inside the filter on the angled walls (seed 7): with the filter's floor at the
+    expert's 20 N every loaded toe keeps S_mu >= 1.3; with the plain 2 N floor random proposals
+    leave toes at a few newtons, which realised sit near the edge of their cones (S_mu 1.16).
+    (With the friction anchor the toes carried until 2026-12-19, such a toe loaded again slid
+    centimetres: angled seed 4, S_mu 1.00.)"""
     def least_margin(**filter_options):
         env = TwoWallClimbEnv("angled")
         wrapped = SafetyFilter(env, **filter_options)
-        rng = np.random.default_rng([0, 4])  # the robustness study's proposals of seed 4
+        rng = np.random.default_rng([0, 7])  # the robustness study's proposals of seed 7
         try:
-            return play(wrapped, lambda _: rng.uniform(-1.0, 1.0, 18).astype(np.float32), seed=4)
+            return play(wrapped, lambda _: rng.uniform(-1.0, 1.0, 18).astype(np.float32), seed=7)
         finally:
             wrapped.close()
     loaded = least_margin()
     assert loaded.climbed and loaded.min_s_mu >= TARGET_S_MU, loaded
     plain = least_margin(loaded_min_normal_force=0.0)
-    assert plain.min_s_mu < TARGET_S_MU and plain.max_slip > 0.01, plain
+    assert plain.min_s_mu < TARGET_S_MU, plain
 
 
 @pytest.mark.slow

@@ -311,3 +311,27 @@ def test_rotor_inertia_keeps_a_stretched_swinging_leg_stable():
     tau_max = HexapodParams().tau_max
     assert peaks[HexapodParams().rotor_inertia] < 0.25 * tau_max
     assert peaks[0.0] > 0.5 * tau_max
+
+
+@pytest.mark.parametrize("anchor", [False, True], ids=["default", "friction anchor"])
+def test_a_toe_touches_its_wall_at_one_point_without_the_friction_anchor(anchor):
+    """The paper's contact is a point. Without PyBullet's friction anchor (the default) each toe
+    sphere touches its wall at one contact point all through a climb's first swings; with it, the
+    contact manifold keeps old points beside the new one (up to four per toe: a small patch, and
+    most of the physics' cost)."""
+    from collections import Counter
+
+    from climb_env import TwoWallClimbEnv
+
+    env = TwoWallClimbEnv("steps", friction_anchor=anchor)
+    try:
+        env.reset(seed=0)
+        most = 0
+        for _ in range(360):   # the first round's swings
+            env.step(env.expert_action())
+            links = Counter(point[3] for point in pb.getContactPoints(bodyA=env.sim.robot_id,
+                                                                      physicsClientId=env.sim.client_id))
+            most = max(most, max(links.values(), default=0))
+    finally:
+        env.close()
+    assert most > 1 if anchor else most == 1

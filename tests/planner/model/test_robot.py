@@ -207,3 +207,25 @@ def test_ik_of_several_legs_is_each_legs_ik(rng):
     with pytest.raises(UnreachableError, match="LB") as caught:
         hexapod.inverse_kinematics_legs(toes, rotation)
     assert caught.value.leg == 2
+
+
+def test_ik_of_several_legs_is_each_legs_ik_bit_for_bit(rng):
+    """The legs at once give the very bits of one leg at a time (the simulated climbs follow the
+    servo targets bit for bit), and the same error for the first leg out of reach or of its limits."""
+    hexapod = Hexapod()
+    centres = hexapod.params.workspace_centers()
+    reached = refused = 0
+    for _ in range(2000):
+        legs = sorted(rng.choice(6, size=int(rng.integers(1, 7)), replace=False).tolist())
+        toes = centres[legs] + rng.normal(scale=0.08, size=(len(legs), 3))   # body frame
+        try:
+            each = np.array([hexapod.inverse_kinematics(leg, toe) for leg, toe in zip(legs, toes)])
+        except UnreachableError as error:
+            with pytest.raises(UnreachableError) as caught:
+                hexapod.inverse_kinematics_legs(toes, None, legs)
+            assert (caught.value.leg, str(caught.value)) == (error.leg, str(error))
+            refused += 1
+            continue
+        assert hexapod.inverse_kinematics_legs(toes, None, legs).tobytes() == each.tobytes()
+        reached += 1
+    assert reached > 1000 and refused > 50
