@@ -292,8 +292,8 @@ class Hexapod:
         if rotation_body_to_world is not None:
             toes = toes @ np.asarray(rotation_body_to_world)   # each row R^T t
         # _leg_angles on all the legs at once: the same operations elementwise, so the same bits
-        # (tests/planner/test_robot.py), for a fifth of the time; a leg out of reach or beyond
-        # its limits goes through _leg_angles, which raises with the reason
+        # (tests/planner/model/test_robot.py), in about three quarters of the time for six legs; a
+        # leg out of reach or beyond its limits goes through _leg_angles, which raises the reason
         p = self.params
         d = toes - self._hips[legs]
         dx, dy, height = d[:, 0], d[:, 1], d[:, 2]
