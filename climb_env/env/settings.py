@@ -102,11 +102,12 @@ class EnvSettings:
     """Control (environment step) rate [Hz]."""
     substeps: int = 8
     """Physics substeps per control step; the physics step is ``1 / (control_hz * substeps)`` [s]
-    (1/240 s climbs the built-ins, 1/180 s not the angled walls, 1/120 s slips at once: see
-    docs/ARCHITECTURE.md, Simulation)."""
+    (1/240 s climbs the built-ins; 1/180 s too, with less margin on the angled walls; 1/120 s slips
+    at once: see docs/ARCHITECTURE.md, Simulation)."""
     solver_iterations: int = 50
-    """Iterations of PyBullet's contact solver per physics step (PyBullet's default, 50); fewer make
-    a step cheaper (see docs/ARCHITECTURE.md, Simulation)."""
+    """Iterations of PyBullet's contact solver per physics step (PyBullet's default, 50); with the
+    friction anchor fewer make a step cheaper, without it (the default) the solver converges in fewer
+    than 10 anyway (see docs/ARCHITECTURE.md, Simulation)."""
     friction_anchor: bool = False
     """Whether the toes carry PyBullet's friction anchor. Off, each toe touches a wall at one point
     (the paper's point contact); on, a toe's contact keeps up to four points, stale ones included,
