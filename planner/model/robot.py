@@ -193,7 +193,6 @@ class Hexapod:
         self.params = params if params is not None else HexapodParams()
         self._hips = self.params.hip_positions()
         self._mount_yaw = np.asarray(self.params.mount_yaw, dtype=float)
-        self._hip_rows, self._yaw_list = self._hips.tolist(), self._mount_yaw.tolist()
         p = self.params
         self._lower = np.array([-p.coxa_limit, p.femur_limits[0], p.tibia_limits[0]], dtype=float)
         self._upper = np.array([p.coxa_limit, p.femur_limits[1], p.tibia_limits[1]], dtype=float)
@@ -276,12 +275,12 @@ class Hexapod:
         toe = checked_array(toe, (3,), "toe")
         if rotation_body_to_world is not None:
             toe = np.asarray(rotation_body_to_world).T @ toe
-        return np.array(self._leg_angles(leg, toe.tolist()))
+        return self._leg_angles([leg], toe[None])[0]
 
     def inverse_kinematics_legs(self, toes, rotation_body_to_world=None, legs=None) -> np.ndarray:
         """Joint angles (n, 3) [rad] of ``legs`` (default all six) that put their toes at ``toes``
         (n, 3) [m] relative to the body origin: :meth:`inverse_kinematics` for several legs at
-        once (one rotation, no per-leg array overhead: the gait executor calls it twice a step).
+        once (one rotation, one pass of array operations: the gait executor calls it every step).
 
         Raises :class:`UnreachableError` for the first leg out of reach.
         """
@@ -291,66 +290,56 @@ class Hexapod:
         toes = checked_array(toes, (len(legs), 3), "toes")
         if rotation_body_to_world is not None:
             toes = toes @ np.asarray(rotation_body_to_world)   # each row R^T t
-        # _leg_angles on all the legs at once: the same operations elementwise, so the same bits
-        # (tests/planner/model/test_robot.py), in about three quarters of the time for six legs; a
-        # leg out of reach or beyond its limits goes through _leg_angles, which raises the reason
+        return self._leg_angles(legs, toes)
+
+    def _leg_angles(self, legs: list[int], toes: np.ndarray) -> np.ndarray:
+        """The closed-form IK of ``legs`` for their body-frame toes (n, 3) relative to the body
+        origin, (n, 3) [rad]; raises :class:`UnreachableError` for the first leg out of reach or
+        beyond a joint limit. numpy's arctan2, hypot and arccos, Python's float power and math's
+        sin and cos: the other choices differ in the last bit, and the simulated climbs follow the
+        angles bit for bit (the climbs of 2026-12-19 and before were made with these)."""
         p = self.params
         d = toes - self._hips[legs]
         dx, dy, height = d[:, 0], d[:, 1], d[:, 2]
-        q1 = (np.arctan2(dy, dx) - self._mount_yaw[legs] + math.pi) % (2 * math.pi) - math.pi
+        q1 = _wrap(np.arctan2(dy, dx) - self._mount_yaw[legs])
         rho = np.hypot(dx, dy) - p.coxa_length
         reach = np.hypot(rho, height)
-        far, near = p.femur_length + p.tibia_length, abs(p.tibia_length - p.femur_length)
-        # Python's float power, as in _leg_angles: numpy's square differs from it in the last bit
         cos_knee = ((np.array([r**2 for r in reach.tolist()]) - p.femur_length**2 - p.tibia_length**2)
                     / (2 * p.femur_length * p.tibia_length))
         q3 = -np.arccos(np.minimum(1.0, np.maximum(-1.0, cos_knee)))
-        # math's sin and cos, as in _leg_angles (numpy's may differ in the last bit)
         sin3, cos3 = np.array([[math.sin(v), math.cos(v)] for v in q3.tolist()]).reshape(-1, 2).T
         q2 = (np.arctan2(height, rho)
               - np.arctan2(p.tibia_length * sin3, p.femur_length + p.tibia_length * cos3))
-        q = np.stack([q1, (q2 + math.pi) % (2 * math.pi) - math.pi, q3], axis=1)
+        q = np.stack([q1, _wrap(q2), q3], axis=1)
+        far, near = self._reach_range()
         in_limits = np.all((self._lower - 1e-9 <= q) & (q <= self._upper + 1e-9), axis=1)
         within = (reach <= far) & (reach >= near) & in_limits
         if not within.all():
             k = int(np.flatnonzero(~within)[0])
-            self._leg_angles(legs[k], toes[k].tolist())   # raises the leg's UnreachableError
+            raise self._unreachable(legs[k], toes[k], float(reach[k]), q[k])
         return q
 
-    def _leg_angles(self, leg: int, toe: list[float]) -> list[float]:
-        """The closed-form IK of one leg, on plain floats (the body-frame toe relative to the body
-        origin); raises :class:`UnreachableError`. numpy's arctan2, hypot and arccos, not math's:
-        they differ in the last bit, and the simulated climbs follow the angles bit for bit."""
+    def _reach_range(self) -> tuple[float, float]:
+        """The toe's (largest, least) distance from the femur axis [m]."""
         p = self.params
-        hx, hy, hz = self._hip_rows[leg]
-        dx, dy, height = toe[0] - hx, toe[1] - hy, toe[2] - hz
-        q1 = _wrap(np.arctan2(dy, dx) - self._yaw_list[leg])
-        rho = float(np.hypot(dx, dy)) - p.coxa_length
-        reach = float(np.hypot(rho, height))
-        far, near = p.femur_length + p.tibia_length, abs(p.tibia_length - p.femur_length)
-        if reach > far or reach < near:
-            raise UnreachableError(
+        return p.femur_length + p.tibia_length, abs(p.tibia_length - p.femur_length)
+
+    def _unreachable(self, leg: int, toe: np.ndarray, reach: float, q: np.ndarray) -> UnreachableError:
+        """Why ``toe`` (body frame) is out of ``leg``'s reach (``reach`` from the femur axis [m]) or
+        its IK angles ``q`` (3,) beyond the joint limits, and what to change."""
+        far, near = self._reach_range()
+        if not near <= reach <= far:
+            return UnreachableError(
                 leg, toe, f"is {reach:.4f} m from the femur axis, outside the leg's reach "
                 f"[{near:.3f}, {far:.3f}] m; move the target closer to the hip or the body closer to "
                 "the wall")
-        cos_knee = (reach**2 - p.femur_length**2 - p.tibia_length**2) / (
-            2 * p.femur_length * p.tibia_length)
-        q3 = -float(np.arccos(min(1.0, max(-1.0, cos_knee))))
-        q2 = np.arctan2(height, rho) - np.arctan2(
-            p.tibia_length * math.sin(q3), p.femur_length + p.tibia_length * math.cos(q3))
-        q = [q1, _wrap(q2), q3]
-        self._check_limits(leg, toe, q)
-        return q
-
-    def _check_limits(self, leg: int, toe: np.ndarray, q: np.ndarray) -> None:
-        p = self.params
-        limits = [(-p.coxa_limit, p.coxa_limit), p.femur_limits, p.tibia_limits]
-        for joint, (angle, (low, high)) in enumerate(zip(q, limits)):
+        for joint, (angle, low, high) in enumerate(zip(q.tolist(), self._lower, self._upper)):
             if not low - 1e-9 <= angle <= high + 1e-9:
                 joint_name = ("coxa", "femur", "tibia")[joint]
-                raise UnreachableError(
+                return UnreachableError(
                     leg, toe, f"needs the {joint_name} angle {np.rad2deg(angle):.1f} deg, outside its "
                     f"limits [{np.rad2deg(low):.1f}, {np.rad2deg(high):.1f}] deg")
+        return UnreachableError(leg, toe, f"has no finite joint angles (reach {reach} m, angles {q})")
 
     def is_reachable(self, leg: int, toe, rotation_body_to_world=None) -> bool:
         """Whether IK has a solution within the joint limits."""
@@ -383,5 +372,6 @@ def _point_jacobians(mount_yaw: np.ndarray, q: np.ndarray, a: float, b: float, c
     return np.array(rows).reshape(-1, 3, 3)
 
 
-def _wrap(angle: float) -> float:
-    return (float(angle) + math.pi) % (2 * math.pi) - math.pi
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped into [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi

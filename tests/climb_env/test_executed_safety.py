@@ -96,11 +96,17 @@ def test_the_expert_keeps_the_margin_at_the_least_feasible_friction(name):
 
 
 def test_a_landing_toe_keeps_the_margin_when_the_swing_follows_the_turned_body():
-    """band-1 at its least feasible friction (0.6), where the body is pitched ~1 deg off its plan
-    while a toe swings over the missing band: with the swing corrected for the body's turn the
-    expert climbs and every loaded toe keeps S_mu >= 1.3 (corrected for the body's position only,
-    the landing toe slid at a few newtons in the study of 2026-12-15: S_mu 1.00)."""
-    _check_margin("band-1", swing_rotation_correction=True)
+    """band-5 of terrain_suite(0) (the second suite's held-out band terrain, the one climb of its
+    margin study below 1.3) at its least feasible friction, 0.5: the body is pitched off its plan
+    while a toe swings over the missing band. Corrected for the body's position only (the
+    default), the landing toe ends at S_mu < 1.3; with the swing also following the body's turn
+    (`swing_rotation_correction`) the expert climbs and every loaded toe keeps S_mu >= 1.3."""
+    entry = next(e for e in terrain_suite(0) if e.name == "band-5")
+    plan, mu = _lowest_feasible(entry)
+    corrected = expert_climb(plan, mu, swing_rotation_correction=True)
+    assert corrected.climbed and corrected.min_s_mu >= TARGET_S_MU, corrected
+    uncorrected = expert_climb(plan, mu)
+    assert uncorrected.min_s_mu < TARGET_S_MU, "the case no longer needs the correction: find another"
 
 
 @pytest.mark.slow

@@ -209,23 +209,54 @@ def test_ik_of_several_legs_is_each_legs_ik(rng):
     assert caught.value.leg == 2
 
 
-def test_ik_of_several_legs_is_each_legs_ik_bit_for_bit(rng):
-    """The legs at once give the very bits of one leg at a time (the simulated climbs follow the
-    servo targets bit for bit), and the same error for the first leg out of reach or of its limits."""
+def _reference_leg_ik(hexapod, leg, toe):
+    """The leg's closed-form IK on plain Python floats, as the climbs recorded up to 2026-12-19
+    computed it (numpy's scalar arctan2, hypot and arccos, math's sin and cos); None when the toe
+    is out of reach or beyond a joint limit."""
+    import math
+    p = hexapod.params
+    hx, hy, hz = p.hip_positions()[leg].tolist()
+    dx, dy, height = toe[0] - hx, toe[1] - hy, toe[2] - hz
+
+    def wrap(angle):
+        return (float(angle) + math.pi) % (2 * math.pi) - math.pi
+    q1 = wrap(np.arctan2(dy, dx) - float(p.mount_yaw[leg]))
+    rho = float(np.hypot(dx, dy)) - p.coxa_length
+    reach = float(np.hypot(rho, height))
+    if reach > p.femur_length + p.tibia_length or reach < abs(p.tibia_length - p.femur_length):
+        return None
+    cos_knee = (reach**2 - p.femur_length**2 - p.tibia_length**2) / (2 * p.femur_length * p.tibia_length)
+    q3 = -float(np.arccos(min(1.0, max(-1.0, cos_knee))))
+    q2 = wrap(np.arctan2(height, rho) - np.arctan2(p.tibia_length * math.sin(q3),
+                                                   p.femur_length + p.tibia_length * math.cos(q3)))
+    limits = [(-p.coxa_limit, p.coxa_limit), p.femur_limits, p.tibia_limits]
+    if not all(low - 1e-9 <= a <= high + 1e-9 for a, (low, high) in zip((q1, q2, q3), limits)):
+        return None
+    return [q1, q2, q3]
+
+
+def test_ik_gives_the_bits_the_recorded_climbs_were_made_with(rng):
+    """The IK of one leg and of several at once gives the very bits of the plain-float closed form
+    the climbs of the studies were recorded with (the simulated climbs follow the servo targets bit
+    for bit), and refuses exactly the toes that form refuses, naming the first such leg."""
     hexapod = Hexapod()
     centres = hexapod.params.workspace_centers()
     reached = refused = 0
     for _ in range(2000):
         legs = sorted(rng.choice(6, size=int(rng.integers(1, 7)), replace=False).tolist())
         toes = centres[legs] + rng.normal(scale=0.08, size=(len(legs), 3))   # body frame
-        try:
-            each = np.array([hexapod.inverse_kinematics(leg, toe) for leg, toe in zip(legs, toes)])
-        except UnreachableError as error:
+        reference = [_reference_leg_ik(hexapod, leg, toe.tolist()) for leg, toe in zip(legs, toes)]
+        if any(q is None for q in reference):
+            first = legs[[q is None for q in reference].index(True)]
             with pytest.raises(UnreachableError) as caught:
                 hexapod.inverse_kinematics_legs(toes, None, legs)
-            assert (caught.value.leg, str(caught.value)) == (error.leg, str(error))
+            assert caught.value.leg == first
+            assert "reach" in caught.value.reason or "limits" in caught.value.reason
             refused += 1
             continue
-        assert hexapod.inverse_kinematics_legs(toes, None, legs).tobytes() == each.tobytes()
+        expected = np.array(reference)
+        assert hexapod.inverse_kinematics_legs(toes, None, legs).tobytes() == expected.tobytes()
+        for leg, toe, q in zip(legs, toes, expected):
+            assert hexapod.inverse_kinematics(leg, toe).tobytes() == q.tobytes()
         reached += 1
     assert reached > 1000 and refused > 50
