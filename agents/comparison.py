@@ -2,10 +2,10 @@
 world, every training budget and the rows; :func:`run_comparison` trains each learner, evaluates
 every row on the same seeded episodes and writes the table (``python train.py compare --preset``).
 
-Rows of the ``"randomized"`` preset (issue 13): the planner knowing only the nominal mu and
-payload, and knowing the drawn ones (an upper bound, not a baseline); behaviour cloning and DAgger
-on the nominal expert's demonstrations; PPO and SAC in the residual action mode, without and inside
-the safety filter; PPO from scratch in the internal (null-space) mode inside the filter.
+Rows of the ``"randomized"`` preset (issue 13): the planner knowing only the nominal mu, payload
+and servo gains, and knowing the drawn ones (an upper bound, not a baseline); behaviour cloning
+and DAgger on the nominal expert's demonstrations; PPO and SAC in the residual action mode, without
+and inside the safety filter; PPO from scratch in the internal (null-space) mode inside the filter.
 """
 
 from __future__ import annotations

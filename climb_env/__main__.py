@@ -194,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
                                "OUT/climbs: a cut-off study resumes)")
     p_margin.set_defaults(run=margin)
     text = ("seeded episodes of the built-in scenarios: the expert under wide randomisation (knowing the "
-            "drawn mu and payload, or only the nominal ones), a random agent inside the safety filter")
+            "drawn mu, payload and servo gains, or only the nominal ones), a random agent inside the "
+            "safety filter")
     p_robust = sub.add_parser("robustness", help=text, description=text)
     p_robust.add_argument("--scenario", action="append", choices=sorted(scenarios.BUILT_IN),
                           help="only this scenario (repeatable); default: all")

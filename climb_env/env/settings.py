@@ -152,7 +152,8 @@ class EnvSettings:
     times the nominal ones), as on a robot whose servos were identified, instead of the planner's
     nominal gains. Off, a servo softer than modelled realises less torque than commanded, the body
     sinks below its plan and the forces land elsewhere (every failing obstacle draw of the
-    robustness study had servos at 0.82-0.93 of nominal). Without randomisation the two agree."""
+    robustness study had servos at 0.82-0.93 of nominal). Without randomisation the two agree.
+    ``expert_knowledge="privileged"`` implies it."""
 
     expert_continuity: bool = True
     """Where the expert's loaded force planner finds no forces, it takes the safe forces nearest to
@@ -175,9 +176,11 @@ class EnvSettings:
 
     expert_knowledge: str = "nominal"
     """What the expert and the safety filter know of a randomised episode: ``"nominal"`` (the walls'
-    mu the environment was made with, the plan's payload: what a robot without friction or mass
-    sensing knows, and what the S_mu margin is for) or ``"privileged"`` (the drawn mu and payload:
-    an upper bound, not a baseline). Without randomisation the two are the same."""
+    mu the environment was made with, the plan's payload and the servos' nominal gains: what a robot
+    without friction or mass sensing knows, and what the S_mu margin is for) or ``"privileged"``
+    (the drawn mu, payload and servo gains, the set-points computed through the latter as with
+    ``known_servo_gains``: an upper bound, not a baseline). Without randomisation the two are the
+    same."""
 
     # --- the action --------------------------------------------------------------------------
     action_mode: str = "forces"

@@ -264,8 +264,10 @@ class TwoWallClimbEnv(gym.Env):
             self.controller = self._controller(0.0)
             q0 = self.controller.joint_angles(0)
             gap = None
-        # the gains the set-points are computed with: the servos' own where they are known
-        known = self.settings.known_servo_gains and scale is not None
+        # the gains the set-points are computed with: the servos' own where they are known (the
+        # privileged expert knows every parameter the reset drew)
+        known = (self.settings.known_servo_gains or self.settings.expert_knowledge == "privileged") \
+            and scale is not None
         self.controller.joint_stiffness = (np.asarray(params.joint_stiffness, dtype=float) * scale if known
                                            else params.joint_stiffness)
         self._drawn = {"mu": mu, "payload": payload, "stiffness_scale": scale, "wall_gap": gap}

@@ -2,11 +2,11 @@
 margin should carry.
 
 * ``privileged-expert`` under randomisation (:data:`RANDOMIZATION`: mu, payload, servo stiffness, wall gap
-  drawn per seed), knowing the drawn mu and payload (``expert_knowledge="privileged"``, the best
-  case); for each draw the study also asks the force planner whether the plan's postures are
+  drawn per seed), knowing the drawn mu, payload and servo gains (``expert_knowledge="privileged"``,
+  the best case); for each draw the study also asks the force planner whether the plan's postures are
   feasible at that mu and payload (S_mu = 1.8): a draw the planner rejects is reported but is not
   the expert's to climb.
-* ``nominal-expert``: the same episodes, the expert knowing only the nominal mu and payload.
+* ``nominal-expert``: the same episodes, the expert knowing only the nominal mu, payload and gains.
 * ``random-in-filter``: uniformly random actions inside :class:`~climb_env.SafetyFilter` at S_mu =
   1.8 on the nominal scenario, each seed a different stream of proposals: whatever a policy
   proposes, does the robot stay on the walls?

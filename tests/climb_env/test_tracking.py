@@ -2,6 +2,7 @@
 set-points through the servos' actual gains (known_servo_gains)."""
 
 import numpy as np
+import pytest
 
 from climb_env import TwoWallClimbEnv
 from climb_env.gait import ForceTracking
@@ -96,11 +97,11 @@ def test_without_continuity_the_expert_falls_back_on_the_plan_problem_optimum():
     env.close()
 
 
-def _realised(known_servo_gains: bool, steps: int = 150) -> tuple[float, float]:
+def _realised(steps: int = 150, **settings) -> tuple[float, float]:
     """(median |commanded - measured| [N] of the toes on the wall, median distance of the body from
-    its planned position [m]) over the first steps on servos 20 % softer than the planner's model."""
-    env = TwoWallClimbEnv("parallel", known_servo_gains=known_servo_gains,
-                          randomize={"stiffness_scale": (0.8, 0.8)})
+    its planned position [m]) over the first steps on servos 20 % softer than the planner's model,
+    with the given EnvSettings fields."""
+    env = TwoWallClimbEnv("parallel", randomize={"stiffness_scale": (0.8, 0.8)}, **settings)
     env.reset(seed=0)
     errors, sag = [], []
     for _ in range(steps):
@@ -115,9 +116,12 @@ def _realised(known_servo_gains: bool, steps: int = 150) -> tuple[float, float]:
     return float(np.median(errors)), float(np.median(sag))
 
 
-def test_set_points_through_the_servos_actual_gains_realise_the_commanded_forces():
-    nominal_error, nominal_sag = _realised(False)
-    known_error, known_sag = _realised(True)
+@pytest.mark.parametrize("knowing", [{"known_servo_gains": True}, {"expert_knowledge": "privileged"}])
+def test_set_points_through_the_servos_actual_gains_realise_the_commanded_forces(knowing):
+    """Known servo gains (identified servos, or the privileged expert, which knows every drawn
+    parameter) keep the body on its plan and the toes' forces on their commands."""
+    nominal_error, nominal_sag = _realised()
+    known_error, known_sag = _realised(**knowing)
     assert nominal_sag > 2e-3  # softer servos than modelled: the body sinks below its plan
     assert known_sag < 0.5 * nominal_sag  # 6.6 -> 0.9 mm measured
     assert known_error < 0.6 * nominal_error  # 3.7 -> 1.7 N measured
