@@ -12,12 +12,15 @@ from planner import ClimbPlan, critical_friction
 
 def simulate_against_plan(env: TwoWallClimbEnv, seed: int = 0) -> dict:
     """Play the expert and record, per control step, each leg's largest |servo torque| [N m],
-    mu_c of the loaded stance toes (NaN otherwise) and measured normal force [N], with the step's
-    instant and its position on the plan's instant axis (instant k spans k - 0.5 .. k + 0.5), and
-    the episode's last ``info``."""
+    mu_c of the loaded stance toes (NaN otherwise), measured normal force [N] and the normal force
+    the step commanded [N] (the expert's forces at the measured stance, which differ from the plan's
+    on purpose: its floor and cap on the normal forces), with the step's instant and its position
+    on the plan's instant axis (instant k spans k - 0.5 .. k + 0.5), and the episode's last
+    ``info``."""
     env.reset(seed=seed)
     controller = env.controller
-    rows = {"time_index": [], "tau_c": [], "mu_c": [], "normal": [], "instant": [], "phase": []}
+    rows = {"time_index": [], "tau_c": [], "mu_c": [], "normal": [], "commanded": [], "instant": [],
+            "phase": []}
     done, info = False, {}
     while not done:
         _, _, terminated, truncated, info = env.step(env.expert_action())
@@ -39,6 +42,8 @@ def simulate_against_plan(env: TwoWallClimbEnv, seed: int = 0) -> dict:
         rows["tau_c"].append(env.sim.peak_torques.max(axis=1))
         rows["mu_c"].append(mu_c)
         rows["normal"].append(np.where(command.in_stance, normal, np.nan))
+        commanded = np.einsum("lj,lj->l", controller.last_forces, command.normals)
+        rows["commanded"].append(np.where(command.in_stance, commanded, np.nan))
         rows["instant"].append(command.instant)
         rows["phase"].append(command.phase)
     record = {k: np.array(v) for k, v in rows.items()}
@@ -48,23 +53,33 @@ def simulate_against_plan(env: TwoWallClimbEnv, seed: int = 0) -> dict:
 
 def agreement(plan: ClimbPlan, record: dict) -> dict:
     """Planned against simulated at the plan's instants: a lift instant is sampled in the middle of
-    its ``move`` phase (leg in the air, body still), a push instant at its last step."""
+    its ``move`` phase (leg in the air, body still), a push instant at its last step. The normal
+    forces' relative error against the plan is split in two: the simulated against the commanded
+    (how well execution realises a command) and the commanded against the plan (how far the expert
+    chose to move from it), each over the same toes (planned above 5 N)."""
     picks = []
     for k, kind in enumerate(plan.instant_kind):
         steps = np.flatnonzero((record["instant"] == k) & (record["phase"] == ("move" if kind == "lift"
                                                                                else "push")))
         if len(steps):
             picks.append((k, steps[len(steps) // 2] if kind == "lift" else steps[-1]))
-    errors, mu_errors, tau_errors = [], [], []
+    errors, realised, chosen, mu_errors, tau_errors = [], [], [], [], []
     for k, row in picks:
         planned_normal = np.einsum("lj,lj->l", plan.forces[k], plan.normals[k])
         legs = plan.in_stance[k] & (planned_normal > 5.0)
-        errors += list(np.abs(record["normal"][row, legs] - planned_normal[legs]) / planned_normal[legs])
+        simulated, commanded = record["normal"][row, legs], record["commanded"][row, legs]
+        errors += list(np.abs(simulated - planned_normal[legs]) / planned_normal[legs])
+        realised += list(np.abs(simulated - commanded) / commanded)
+        chosen += list(np.abs(commanded - planned_normal[legs]) / planned_normal[legs])
         mu = record["mu_c"][row, legs]
         mu_errors += list(np.abs(mu[np.isfinite(mu)] - plan.mu_c_per_leg[k, legs][np.isfinite(mu)]))
         tau_errors += list(np.abs(record["tau_c"][row] - plan.tau_c_per_leg[k]))
     return {"instants": len(picks), "normal_median_relative_error": float(np.median(errors)),
             "normal_p90_relative_error": float(np.percentile(errors, 90)),
+            "realised_median_relative_error": float(np.median(realised)),
+            "realised_p90_relative_error": float(np.percentile(realised, 90)),
+            "commanded_median_relative_error": float(np.median(chosen)),
+            "commanded_p90_relative_error": float(np.percentile(chosen, 90)),
             "mu_c_median_abs_error": float(np.median(mu_errors)),
             "tau_c_median_abs_error": float(np.median(tau_errors)),
             "planned_max_tau_c": float(plan.tau_c_per_leg.max()),
@@ -83,6 +98,10 @@ def agreement_report(name: str, plan: ClimbPlan, record: dict, result: dict) -> 
         f"normal forces at {result['instants']} instants, simulated vs planned: median relative "
         f"error {100 * result['normal_median_relative_error']:.1f} % "
         f"(90th percentile {100 * result['normal_p90_relative_error']:.1f} %)",
+        f"  of which simulated vs commanded {100 * result['realised_median_relative_error']:.1f} % "
+        f"(90th percentile {100 * result['realised_p90_relative_error']:.1f} %), commanded vs planned "
+        f"{100 * result['commanded_median_relative_error']:.1f} % "
+        f"(90th percentile {100 * result['commanded_p90_relative_error']:.1f} %)",
         f"mu_c: median |sim - plan| {result['mu_c_median_abs_error']:.3f}; largest planned "
         f"{result['planned_max_mu_c']:.3f}, simulated {result['simulated_max_mu_c']:.3f} "
         f"(mu = {float(np.max(plan.mu)):.2f})",

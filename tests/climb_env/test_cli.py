@@ -13,6 +13,10 @@ def test_compare_plan_finds_the_simulated_forces_near_the_planned_ones(tmp_path,
     assert "success" in out and plot.stat().st_size > 10_000
     median = float(out.split("median relative error ")[1].split(" %")[0])
     assert median < 15.0  # the stiffness model realises the planned normal forces within ~10 %
+    # what execution adds to the commands (the expert's floor and cap move them off the plan on
+    # purpose): the realised normal forces within 10 % of the commanded at the 90th percentile
+    realised_p90 = float(out.split("simulated vs commanded ")[1].split("percentile ")[1].split(" %")[0])
+    assert realised_p90 < 10.0  # 4.6 % measured
 
 
 @pytest.mark.slow
