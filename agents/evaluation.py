@@ -35,6 +35,7 @@ from agents.agent import Agent
 from agents.envs import EnvConfig, make_env
 from agents.rl import is_fall
 from agents.statistics import Interval, mean_interval, rate_interval
+from agents.workers import init_torch_worker
 from planner import Backend, parallel_map
 
 
@@ -228,7 +229,8 @@ def evaluate(agent: Agent, scenario: str | None = None, episodes: int = 5, seed:
     name = name or getattr(agent, "name", type(agent).__name__)
     label = f"{name}{' + filter' if filter else ''}"
     tasks = [(agent, config, seed + i) for i in range(episodes)]
-    episodes_run = map(_episode, tasks) if backend is None else parallel_map(_episode, tasks, backend)
+    episodes_run = (map(_episode, tasks) if backend is None
+                    else parallel_map(_episode, tasks, backend, initializer=init_torch_worker))
     metrics = tuple(tqdm(episodes_run, total=episodes, desc=label, disable=not progress, leave=False))
     result = EvaluationResult(metrics, summarize(name, config.scenario, config.safety_filter, metrics))
     if run_dir is not None:

@@ -22,6 +22,7 @@ from pathlib import Path
 from agents.curves import plot_learning_curves
 from agents.envs import EnvConfig
 from agents.rl import RLConfig, train_rl
+from agents.workers import init_torch_worker
 from planner import Backend, parallel_map, start_ray
 
 _RL_FIELDS = {f.name for f in fields(RLConfig)} - {"env", "run_dir"}
@@ -75,7 +76,7 @@ def sweep(base: RLConfig, grid: Mapping[str, Sequence], backend: Backend | None 
     elif base.n_envs > 1:   # a pool's workers are daemons, which cannot start a SubprocVecEnv's processes
         rows = [_trial(trial) for trial in trials]
     else:
-        rows = list(parallel_map(_trial, trials, backend))
+        rows = list(parallel_map(_trial, trials, backend, initializer=init_torch_worker))
     folder = Path(base.run_dir)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "sweep.json").write_text(json.dumps(rows, indent=1))

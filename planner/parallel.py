@@ -53,7 +53,8 @@ class Backend:
 
 
 def parallel_map(function: Callable[[Any], Any], tasks: Iterable, backend: Backend | None = None,
-                 ordered: bool = True, max_tasks_per_worker: int | None = None) -> Iterator:
+                 ordered: bool = True, max_tasks_per_worker: int | None = None,
+                 initializer: Callable[[], None] | None = None) -> Iterator:
     """Yield ``function(task)`` for every task: in the tasks' order, or as they finish.
 
     Args:
@@ -63,6 +64,11 @@ def parallel_map(function: Callable[[Any], Any], tasks: Iterable, backend: Backe
         ordered: yield in the order of ``tasks`` (else as the results come).
         max_tasks_per_worker: replace a worker after this many tasks (PyBullet worlds leak a
             little); None keeps the workers.
+        initializer: a module-level function each forked or spawned worker process runs before its
+            first task, e.g. to make a library whose thread pool does not survive a fork
+            single-threaded (torch: a forked worker's first multi-threaded operation hangs once the
+            parent has run one). Not run in the calling process (one process) nor on Ray, whose
+            workers are fresh processes.
     """
     backend = backend or Backend()
     tasks = list(tasks)
@@ -74,7 +80,8 @@ def parallel_map(function: Callable[[Any], Any], tasks: Iterable, backend: Backe
         yield from map(function, tasks)
         return
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    pool = multiprocessing.get_context(method).Pool(processes, maxtasksperchild=max_tasks_per_worker)
+    pool = multiprocessing.get_context(method).Pool(processes, initializer=initializer,
+                                                    maxtasksperchild=max_tasks_per_worker)
     try:
         yield from (pool.imap if ordered else pool.imap_unordered)(function, tasks)
     finally:

@@ -90,3 +90,34 @@ def test_a_model_trained_here_is_evaluated_the_same_on_worker_processes(short):
     for a, b in zip(here.episodes, there.episodes):
         assert (a.seed, a.steps, a.fell) == (b.seed, b.steps, b.fell)
         assert a.episode_return == b.episode_return
+
+
+_AFTER_THREADED_TORCH = """
+import torch
+from stable_baselines3 import PPO
+from agents import EnvConfig, ModelAgent, evaluate, make_env
+from planner import Backend
+
+torch.set_num_threads(2)
+x = torch.randn(600, 600)
+(x @ x).sum()  # the parent's intra-op thread pool is up, as after training a policy here
+config = EnvConfig(scenario="steps", rounds=1, max_episode_steps=20)
+env = make_env(config)
+agent = ModelAgent(PPO("MlpPolicy", env, n_steps=32, batch_size=32, seed=0, device="cpu"), "ppo")
+result = evaluate(agent, episodes=2, seed=0, env_config=config, backend=Backend(processes=2))
+env.close()
+print("evaluated", len(result.episodes))
+"""
+
+
+def test_evaluating_on_worker_processes_after_multithreaded_torch_finishes():
+    """A forked worker inherits torch's thread pool broken: its first multi-threaded operation hung
+    for ever once the parent had run one (the tests' conftest runs torch single-threaded, which hid
+    it). Run in a fresh interpreter, so that a hang fails this test instead of stalling the run."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", _AFTER_THREADED_TORCH], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "evaluated 2" in done.stdout
