@@ -33,15 +33,17 @@ class Budget:
     Attributes:
         demo_episodes: expert episodes recorded for BC and DAgger.
         bc_epochs: epochs of each supervised fit (BC, and each DAgger round).
-        dagger_iterations, dagger_episodes: DAgger rounds and learner episodes per round.
+        dagger_iterations, dagger_episodes: DAgger rounds and learner episodes per round (8 x 4:
+            3 x 3 climbed 85 % of the preset's episodes, 8 x 4 95 %, also on 20 seeds it was not
+            chosen on; the rounds cost ~20 s each).
         ppo_timesteps, sac_timesteps: environment steps of each PPO and SAC run.
         episodes: seeded evaluation episodes per row.
     """
 
     demo_episodes: int = 8
     bc_epochs: int = 30
-    dagger_iterations: int = 3
-    dagger_episodes: int = 3
+    dagger_iterations: int = 8
+    dagger_episodes: int = 4
     ppo_timesteps: int = 50_000
     sac_timesteps: int = 20_000
     episodes: int = 20
