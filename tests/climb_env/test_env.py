@@ -224,17 +224,21 @@ def _trajectory(seed: int, steps: int = 40) -> np.ndarray:
 
 
 @pytest.mark.parametrize("knowledge", ["nominal", "privileged"])
-def test_the_expert_knows_the_drawn_walls_and_payload_only_when_privileged(knowledge):
-    env = TwoWallClimbEnv("parallel", randomize={"mu": (0.6, 0.7), "payload": (2.0, 2.0)},
+def test_the_expert_knows_the_drawn_walls_payload_and_servos_only_when_privileged(knowledge):
+    env = TwoWallClimbEnv("parallel", randomize={"mu": (0.6, 0.7), "payload": (2.0, 2.0),
+                                                 "stiffness_scale": (0.85, 0.85)},
                           expert_knowledge=knowledge)
     env.reset(seed=0)
     stance = env.measured_stance()
+    nominal_gains = np.asarray(env.plan.params.joint_stiffness, dtype=float)
     if knowledge == "privileged":
         np.testing.assert_allclose(stance.mu, env.drawn["mu"])
         assert stance.payload == 2.0
-    else:  # the walls the environment was made with, the plan's payload
+        np.testing.assert_allclose(env.controller.joint_stiffness, 0.85 * nominal_gains)
+    else:  # the walls the environment was made with, the plan's payload, the nominal servos
         np.testing.assert_allclose(stance.mu, [env.terrain.region(r).mu for r in env.plan.instant_regions[0]])
         assert stance.payload == env.plan.payload == 0.0
+        np.testing.assert_allclose(env.controller.joint_stiffness, nominal_gains)
     env.close()
 
 
