@@ -10,6 +10,11 @@ from climb_env.env import TwoWallClimbEnv
 from planner import ClimbPlan, critical_friction
 
 
+def _normal_components(forces: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``n_i . f_i`` of each toe, (6,) [N], for forces and inward wall normals (6, 3)."""
+    return np.einsum("lj,lj->l", forces, normals)
+
+
 def simulate_against_plan(env: TwoWallClimbEnv, seed: int = 0) -> dict:
     """Play the expert and record, per control step, each leg's largest |servo torque| [N m],
     mu_c of the loaded stance toes (NaN otherwise), measured normal force [N] and the normal force
@@ -42,7 +47,7 @@ def simulate_against_plan(env: TwoWallClimbEnv, seed: int = 0) -> dict:
         rows["tau_c"].append(env.sim.peak_torques.max(axis=1))
         rows["mu_c"].append(mu_c)
         rows["normal"].append(np.where(command.in_stance, normal, np.nan))
-        commanded = np.einsum("lj,lj->l", controller.last_forces, command.normals)
+        commanded = _normal_components(controller.last_forces, command.normals)
         rows["commanded"].append(np.where(command.in_stance, commanded, np.nan))
         rows["instant"].append(command.instant)
         rows["phase"].append(command.phase)
@@ -65,12 +70,14 @@ def agreement(plan: ClimbPlan, record: dict) -> dict:
             picks.append((k, steps[len(steps) // 2] if kind == "lift" else steps[-1]))
     errors, realised, chosen, mu_errors, tau_errors = [], [], [], [], []
     for k, row in picks:
-        planned_normal = np.einsum("lj,lj->l", plan.forces[k], plan.normals[k])
+        planned_normal = _normal_components(plan.forces[k], plan.normals[k])
         legs = plan.in_stance[k] & (planned_normal > 5.0)
         simulated, commanded = record["normal"][row, legs], record["commanded"][row, legs]
         errors += list(np.abs(simulated - planned_normal[legs]) / planned_normal[legs])
-        realised += list(np.abs(simulated - commanded) / commanded)
-        chosen += list(np.abs(commanded - planned_normal[legs]) / planned_normal[legs])
+        pressed = commanded > 0.0   # a toe commanded 0 N (or NaN: not in the command's stance) has no ratio
+        realised += list(np.abs(simulated[pressed] - commanded[pressed]) / commanded[pressed])
+        known = np.isfinite(commanded)
+        chosen += list(np.abs(commanded[known] - planned_normal[legs][known]) / planned_normal[legs][known])
         mu = record["mu_c"][row, legs]
         mu_errors += list(np.abs(mu[np.isfinite(mu)] - plan.mu_c_per_leg[k, legs][np.isfinite(mu)]))
         tau_errors += list(np.abs(record["tau_c"][row] - plan.tau_c_per_leg[k]))
