@@ -258,11 +258,13 @@ def workspace_cones(rounds: int, centers: np.ndarray, q0: np.ndarray, interleave
 @dataclass(frozen=True, eq=False)
 class CostTerms:
     """The cost as a weighted sum of squares ``sum_k w_k (S_k x + e_k)^2``, and the same as the
-    quadratic ``x' P x + c' x + const``."""
+    quadratic ``x' P x + c' x + const``; ``step_column[k]`` is the column of x whose step from
+    the round before term ``k`` charges (-1: a goal term)."""
 
     S: sp.csr_matrix
     e: np.ndarray
     w: np.ndarray
+    step_column: np.ndarray
     P: sp.csc_matrix
     c: np.ndarray
     const: float
@@ -272,7 +274,7 @@ def cost_terms(rounds: int, q0: np.ndarray, goal: np.ndarray, weights: PostureWe
     """The cost of the module docstring: every round's step from the one before, and the last
     round's distance to ``goal`` (com, rpy, toes of the goal stance, (24,))."""
     w = weights
-    rows, cols, vals, e, factors = [], [], [], [], []
+    rows, cols, vals, e, factors, stepped = [], [], [], [], [], []
     r = 0
     per_round = np.concatenate([w.com, w.rot, np.tile(w.toe, N_LEGS)])
     for j in range(1, rounds + 1):
@@ -290,6 +292,7 @@ def cost_terms(rounds: int, q0: np.ndarray, goal: np.ndarray, weights: PostureWe
             else:
                 e.append(-q0[k])
             factors.append(per_round[k])
+            stepped.append((j - 1) * ROUND_SIZE + k)
             r += 1
     goal_weights = np.concatenate([w.goal_body, w.goal_rot, np.tile(w.goal, N_LEGS)])
     for k in range(ROUND_SIZE):
@@ -300,11 +303,13 @@ def cost_terms(rounds: int, q0: np.ndarray, goal: np.ndarray, weights: PostureWe
         vals.append(1.0)
         e.append(-goal[k])
         factors.append(goal_weights[k])
+        stepped.append(-1)
         r += 1
     s = sp.csr_matrix((vals, (rows, cols)), shape=(r, ROUND_SIZE * rounds))
     e, factors = np.array(e), np.array(factors)
     sw = s.T.multiply(factors).tocsr()
-    return CostTerms(s, e, factors, (sw @ s).tocsc(), 2 * sw @ e, float(factors @ e**2))
+    return CostTerms(s, e, factors, np.array(stepped, dtype=int), (sw @ s).tocsc(), 2 * sw @ e,
+                     float(factors @ e**2))
 
 
 @dataclass(frozen=True, eq=False)
@@ -398,9 +403,9 @@ def clearance_rows(terrain: Terrain, params: HexapodParams, start_toes: np.ndarr
     cylinder, and the toe at rounds ``j-1`` (where the swing starts) and ``j``, each grown by its
     radius. Every such row is linear in x (the rotation linearised), so it then holds along the
     swing (a straight move at fixed body) and the push (a straight move of the body). Rows that
-    hold anywhere within the variables' bounds are left out; a row whose variables are all pinned
-    by their bounds is a constant, decided here; a region whose rows fail at the start posture is
-    removed from that toe's candidates.
+    hold anywhere within the variables' bounds are left out; a region with a row that fails
+    everywhere within them (a constant one when its variables are all pinned) or at the start
+    posture is removed from that toe's candidates in that round.
     """
     p = params
     hips = p.hip_positions()
@@ -466,10 +471,11 @@ def clearance_rows(terrain: Terrain, params: HexapodParams, start_toes: np.ndarr
         v = np.array([entries[k][2] for k in picked])
         rhs = np.array([entries[k][3] for k in picked])
         pinned = np.all(ub[c] - lb[c] <= 1e-12, axis=1)
-        for k in np.flatnonzero(pinned):   # all its variables pinned: a constant
-            choice, columns, values, bound, _ = entries[picked[k]]
-            if not bound - values @ lb[columns] >= -1e-9:
-                infeasible.add(choice)
+        # a row that fails everywhere within the bounds (its least value above its bound; a
+        # constant when all its variables are pinned) rules its region out for that toe and round
+        least = np.where(v > 0, v * lb[c], v * ub[c]).sum(axis=1)
+        for k in np.flatnonzero(least > rhs + 1e-9):
+            infeasible.add(entries[picked[k]][0])
         reach = np.where(v > 0, v * ub[c], v * lb[c]).sum(axis=1)
         binding[np.array(picked)] = ~pinned & (reach > rhs + 1e-12)
     rows, owners, points = [], [], []
@@ -571,7 +577,7 @@ class Formulation:
         self.G, self.h = step_rows(rounds, steps)
         self.socs, self.F, self.g = workspace_cones(rounds, self.centers, self.q0, interleaved)
         cost = cost_terms(rounds, self.q0, self.goal, weights)
-        self.S, self.e, self.w = cost.S, cost.e, cost.w
+        self.S, self.e, self.w, self.step_column = cost.S, cost.e, cost.w, cost.step_column
         self.P, self.c, self.const = cost.P, cost.c, cost.const
         choices = region_choices(terrain, rounds, self.lb, self.ub)
         self.region_rows, self.big_m = choices.region_rows, choices.big_m

@@ -22,6 +22,7 @@ from planner import (
     scenarios,
     terrain_suite,
 )
+from planner.posture import COM
 from planner.posture.hulls import hull_3d, region_hull
 
 TOL = 1e-5  # [m], [rad]: solver feasibility tolerances are 1e-6 and below
@@ -392,6 +393,24 @@ def test_a_time_limit_returns_the_best_plan_so_far_or_says_none_was_found(solver
         assert plan.status == Status.FEASIBLE and plan.gap > 1e-4 and "gap" in plan.reason
     else:
         assert plan.status == Status.TIME_LIMIT and "time_limit" in plan.reason
+
+
+def test_regions_whose_clearance_no_posture_within_the_bounds_meets_are_no_candidates():
+    """Before any solve: no toe may stand on the obstacle's upper rectangle while the body cannot
+    yet have risen above the obstacle, nor on the front column while it cannot yet be past the
+    obstacle's front edge (the legs must stay on the region's side); later rounds keep them."""
+    form = PosturePlanner().formulation(scenarios.obstacle(), scenarios.ROUNDS["obstacle"])
+    (_, front), (_, top) = scenarios.OBSTACLE_Y, scenarios.OBSTACLE_Z
+    body_high = [form.q0[:3]] + [form.ub[form.index(j, COM)] for j in range(1, form.rounds + 1)]
+    for (j, leg), options in form.candidates.items():
+        names = {form.regions[r].name.split()[-1] for r in options}
+        highest = np.minimum(body_high[j - 1], body_high[j])   # the leg's rows hold at both bodies
+        if highest[2] < top:
+            assert "upper" not in names, (j, leg)
+        if highest[1] < front:
+            assert "front" not in names, (j, leg)
+        if highest[2] > top + 0.3 and highest[1] > front + 0.3:
+            assert {"front", "upper"} <= names, (j, leg, names)
 
 
 def test_region_hulls_are_the_convex_hulls_of_the_regions(rng):
