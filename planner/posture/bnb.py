@@ -15,6 +15,7 @@ from planner.conic import clarabel_settings, status_of
 from planner.posture.formulation import ROUND_SIZE, RPY, Formulation
 from planner.posture.hulls import region_hull
 from planner.posture.result import PosturePlan, found_plan, not_found_plan, time_to_within
+from planner.posture.transitions import transition_flows
 from planner.status import Status
 
 
@@ -28,29 +29,57 @@ class NodeSolver:
     time on the obstacle MICP; 1.5x per node on the steps), and the variables pinned by their
     bounds are eliminated (~12 %). Only regions whose hulls need more than one equality (none of
     the suite's) set each node up anew.
+
+    Where a wall's regions lie on different planes the relaxation also carries each toe's path of
+    regions as a flow (:mod:`planner.posture.transitions`): its columns follow x's, its
+    conservation rows are equalities of every node, and a node bounds the weights of the regions
+    it leaves out (right-hand sides again); ``transitions=False`` leaves them out (a benchmark's
+    and a test's comparison).
     """
 
-    def __init__(self, form: Formulation) -> None:
+    def __init__(self, form: Formulation, transitions: bool = True) -> None:
         self.form = form
         n = form.n
-        self.P = sp.triu(2.0 * form.P).tocsc()
+        self.flows = transition_flows(form) if transitions else None
+        flows = self.flows
+        self.n_total = n + (flows.n_extra if flows is not None else 0)
+        """Columns of a node's problem: x, then the flows' weights and arcs."""
+        self.cost = (flows.P, flows.c, flows.const) if flows is not None else (form.P, form.c, form.const)
+        """The nodes' cost ``(P, c, const)`` over those columns."""
+        self.P = sp.triu(2.0 * self.cost[0]).tocsc()
+        n_total = self.n_total
+
+        def wide(matrix):   # rows over x only, padded to every column of a node's problem
+            return sp.hstack([matrix, sp.csr_matrix((matrix.shape[0], n_total - n))]).tocsr()
         # Only round 1's bounds and the rotation limits: the other bounds are implied by the step
         # rows (start +- j step), the hull rows (the wall's extent) and the cones (the reach), and
         # every row less makes each interior-point solve cheaper.
         keep = np.concatenate([np.arange(ROUND_SIZE)]
                               + [form.index(j, RPY) for j in range(2, form.rounds + 1)])
-        eye = sp.identity(n, format="csr")[keep]
+        eye = sp.identity(n_total, format="csr")[keep]
         steps = needed_step_rows(form)
-        rows, rhs = [eye, -eye, form.G[steps]], [form.ub[keep], -form.lb[keep], form.h[steps]]
+        rows, rhs = [eye, -eye, wide(form.G[steps])], [form.ub[keep], -form.lb[keep], form.h[steps]]
         if form.is_mirror_symmetric():   # -sum_j pitch[j] <= 0, see Formulation.is_mirror_symmetric
             pitch = [form.index(j, RPY)[1] for j in range(1, form.rounds + 1)]
-            rows.append(sp.csr_matrix((-np.ones(len(pitch)), ([0] * len(pitch), pitch)), shape=(1, n)))
+            rows.append(sp.csr_matrix((-np.ones(len(pitch)), ([0] * len(pitch), pitch)), shape=(1, n_total)))
             rhs.append(np.zeros(1))
         # the clearance rows, relaxed by their big-M except where a node fixes the toe's region
         # (:meth:`_clearance_b`): same rows in every node, only their right-hand sides change
         self.clearance_start = sum(block.shape[0] for block in rows)
-        rows.append(form.C)
-        rhs.append(form.c_rhs + form.clearance_big_m)
+        self.clearance_group, first = clearance_groups(form)
+        rows.append(wide(form.C[first]))
+        rhs.append(form.c_rhs[first] + form.clearance_big_m[first])
+        self.clearance_rhs, self.clearance_relax = form.c_rhs[first], form.clearance_big_m[first]
+        # the flows: each weight <= 1 where the node allows its region, else 0 (:meth:`_set_weight_bounds`),
+        # and the arcs >= 0; their conservation rows are the equalities after the hulls'
+        self.weight_start = sum(block.shape[0] for block in rows)
+        if flows is not None:
+            rows += [flows.weight_rows, flows.nonneg]
+            rhs += [np.ones(flows.weight_rows.shape[0]), np.zeros(flows.nonneg.shape[0])]
+            eq = flows.eq.tocoo()
+            self.fixed_eq = (eq.row, eq.col, eq.data, flows.eq_rhs)
+        else:
+            self.fixed_eq = (np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros(0))
         key_index = {key: k for k, key in enumerate(form.candidates)}
         self.clearance_key = np.array([key_index[(j, leg)] for j, leg, _ in form.clearance_owner], dtype=int)
         self.clearance_region = np.array([r for _, _, r in form.clearance_owner], dtype=int)
@@ -98,10 +127,12 @@ class NodeSolver:
                 self._prepare_slices(root)
 
     def _clearance_b(self, allowed: dict) -> np.ndarray:
-        """Right-hand sides of the clearance rows at a node: exact where the toe's region is fixed."""
+        """Right-hand sides of the clearance rows at a node: exact where the region of one of the
+        row's owners is fixed (:func:`clearance_groups`)."""
         single = np.array([next(iter(allowed[key])) if len(allowed[key]) == 1 else -1 for key in self.keys])
-        binding = single[self.clearance_key] == self.clearance_region
-        return self.form.c_rhs + np.where(binding, 0.0, self.form.clearance_big_m)
+        binding = np.zeros(len(self.clearance_rhs), dtype=bool)
+        np.logical_or.at(binding, self.clearance_group, single[self.clearance_key] == self.clearance_region)
+        return self.clearance_rhs + np.where(binding, 0.0, self.clearance_relax)
 
     def _block(self, key: tuple[int, int], allowed: frozenset) -> tuple:
         if (key, allowed) not in self.blocks:
@@ -140,6 +171,12 @@ class NodeSolver:
 
         for key, (e, f, _, _) in zip(self.keys, pieces):
             add(e, f, form.toe_index(*key))
+        r, c, v, b = self.fixed_eq
+        rows.append(r + offset)
+        cols.append(c)
+        vals.append(v)
+        rhs.append(b)
+        offset += len(b)
         n_eq = offset
         r, c, v, b = self.fixed
         rows.append(r + offset)
@@ -161,8 +198,15 @@ class NodeSolver:
             clarabel.SecondOrderConeT(4)] * self.n_soc
         b = np.concatenate(rhs)
         start = n_eq + self.clearance_start
-        b[start:start + len(form.c_rhs)] = self._clearance_b(allowed)
+        b[start:start + len(self.clearance_rhs)] = self._clearance_b(allowed)
+        self._set_weight_bounds(b, n_eq, allowed)
         return coo, b, cones
+
+    def _set_weight_bounds(self, b: np.ndarray, n_eq: int, allowed: dict) -> None:
+        """A node's bounds on the flows' weights into ``b``, whose fixed block starts after ``n_eq`` rows."""
+        if self.flows is not None:
+            start = n_eq + self.weight_start
+            b[start:start + len(self.flows.bounded)] = self.flows.weight_bounds(allowed)
 
     def _prepare_reduction(self, coo, b: np.ndarray) -> tuple[tuple, np.ndarray]:
         """Eliminate the variables whose bounds pin them (a toe's x on a flat wall: every candidate
@@ -171,13 +215,13 @@ class NodeSolver:
         """
         form = self.form
         rows, cols, vals = coo
-        fixed = form.ub - form.lb <= 1e-12
+        fixed = np.concatenate([form.ub - form.lb <= 1e-12, np.zeros(self.n_total - form.n, dtype=bool)])
         self.free = np.flatnonzero(~fixed)
         self.pinned = np.flatnonzero(fixed)
         self.t = form.lb[self.pinned]
-        value = np.zeros(form.n)
+        value = np.zeros(self.n_total)
         value[self.pinned] = self.t
-        column_map = np.full(form.n, -1)
+        column_map = np.full(self.n_total, -1)
         column_map[self.free] = np.arange(len(self.free))
         n_linear = self._n_eq + self._n_ineq
         has_free = np.bincount(rows[column_map[cols] >= 0], minlength=len(b)) > 0
@@ -198,12 +242,13 @@ class NodeSolver:
         n_ineq = int(np.count_nonzero(keep_row[self._n_eq:n_linear]))
         self.cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
             clarabel.SecondOrderConeT(4)] * self.n_soc
-        p_full = form.P.tocsr()
+        p_cost, c_cost, const_cost = self.cost
+        p_full = p_cost.tocsr()
         p_free = p_full[self.free][:, self.free]
         self.P_free = sp.triu(2.0 * p_free).tocsc()
-        self.q_free = form.c[self.free] + 2.0 * (p_full[self.free][:, self.pinned] @ self.t)
+        self.q_free = c_cost[self.free] + 2.0 * (p_full[self.free][:, self.pinned] @ self.t)
         p_pinned = p_full[self.pinned][:, self.pinned]
-        self.const_free = form.const + float(self.t @ (p_pinned @ self.t) + form.c[self.pinned] @ self.t)
+        self.const_free = const_cost + float(self.t @ (p_pinned @ self.t) + c_cost[self.pinned] @ self.t)
         self.n_rows = len(b)
         reduced = (row_map[rows[self.keep_entries]], column_map[cols[self.keep_entries]],
                    vals[self.keep_entries])
@@ -228,8 +273,8 @@ class NodeSolver:
         (:attr:`base_vals`, :attr:`base_b`: the root's)."""
         self.val_slices, self.b_slices = {}, {}
         eq_offset, eq_rows = 0, sum(self.eq_size.values())
-        ineq_offset = eq_rows + len(self.fixed[3])
-        val_eq, val_ineq = 0, 3 * eq_rows + len(self.fixed[2])
+        ineq_offset = eq_rows + len(self.fixed_eq[3]) + len(self.fixed[3])
+        val_eq, val_ineq = 0, 3 * eq_rows + len(self.fixed_eq[2]) + len(self.fixed[2])
         for key in self.keys:
             k = self.eq_size[key]
             self.val_slices[key] = [slice(val_eq, val_eq + 3 * k)]
@@ -252,12 +297,15 @@ class NodeSolver:
             e, f, c, d = self.flat[cache_key]
             (ve, vi), (be, bi) = self.val_slices[key], self.b_slices[key]
             vals[ve], vals[vi], b[be], b[bi] = e, c, f, d
-        start = sum(self.eq_size.values()) + self.clearance_start
-        b[start:start + len(self.form.c_rhs)] = self._clearance_b(allowed)
+        n_eq = sum(self.eq_size.values()) + len(self.fixed_eq[3])
+        start = n_eq + self.clearance_start
+        b[start:start + len(self.clearance_rhs)] = self._clearance_b(allowed)
+        self._set_weight_bounds(b, n_eq, allowed)
         return vals[self.keep_entries][self.perm], self._reduce_b(vals, b)
 
-    def solve(self, allowed: dict[tuple[int, int], frozenset]) -> tuple[float, np.ndarray] | None:
-        """(bound, x) of the node's relaxation, or None when it is infeasible."""
+    def solve(self, allowed: dict[tuple[int, int], frozenset]) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """(bound, x, extra) of the node's relaxation, ``extra`` the flows' columns, or None when
+        it is infeasible."""
         form = self.form
         if self.fixed_structure:
             if self.infeasible:
@@ -268,17 +316,48 @@ class NodeSolver:
             self.solves += 1
             if status_of(str(solution.status)) is not Status.OPTIMAL:
                 return None
-            x = np.empty(form.n)
+            x = np.empty(self.n_total)
             x[self.free], x[self.pinned] = np.asarray(solution.x), self.t
-            return float(solution.obj_val) + self.const_free, x
-        else:
-            (rows, cols, vals), b, cones = self._assemble(allowed)
-            a = sp.csc_matrix((vals, (rows, cols)), shape=(len(b), form.n))
-            solution = clarabel.DefaultSolver(self.P, form.c, a, b, cones, self.settings).solve()
+            return float(solution.obj_val) + self.const_free, x[:form.n], x[form.n:]
+        (rows, cols, vals), b, cones = self._assemble(allowed)
+        a = sp.csc_matrix((vals, (rows, cols)), shape=(len(b), self.n_total))
+        solution = clarabel.DefaultSolver(self.P, self.cost[1], a, b, cones, self.settings).solve()
         self.solves += 1
         if status_of(str(solution.status)) is not Status.OPTIMAL:
             return None
-        return float(solution.obj_val) + form.const, np.asarray(solution.x)
+        x = np.asarray(solution.x)
+        return float(solution.obj_val) + self.cost[2], x[:form.n], x[form.n:]
+
+    def spread_key(self, extra: np.ndarray, allowed: dict) -> tuple[int, int] | None:
+        """The (round, toe) whose flow weights are spread the most over its allowed regions (the
+        smallest largest weight), or None where every weight is 0 or 1."""
+        if self.flows is None:
+            return None
+        largest: dict = {}
+        for (j, leg, _), weight in self.flows.weights(extra, self.form.n).items():
+            if len(allowed[(j, leg)]) > 1:
+                largest[(j, leg)] = max(largest.get((j, leg), 0.0), weight)
+        key = min(largest, key=largest.get, default=None)
+        return key if key is not None and largest[key] < 1.0 - 1e-6 else None
+
+
+def clearance_groups(form: Formulation) -> tuple[np.ndarray, np.ndarray]:
+    """The clearance rows of the same geometry as one (the group of each row, and each group's
+    first row): the body's row of a region is owned by every toe that may stand on it, a hip's
+    or a toe's by two rounds, so a node needs each once, exact when any of its owners is fixed
+    (on the 12-round obstacle 762 rows are 316)."""
+    c = form.C.tocsr()
+    group, first, seen = np.empty(c.shape[0], dtype=int), [], {}
+    for k in range(c.shape[0]):
+        part = slice(c.indptr[k], c.indptr[k + 1])
+        order = np.argsort(c.indices[part])
+        key = (c.indices[part][order].tobytes(), np.round(c.data[part][order], 12).tobytes(),
+               round(float(form.c_rhs[k]), 12))
+        if key not in seen:
+            seen[key] = len(first)
+            first.append(k)
+        group[k] = seen[key]
+    return group, np.array(first, dtype=int)
 
 
 def needed_step_rows(form: Formulation) -> np.ndarray:
@@ -356,6 +435,10 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     ``warm_start``, a previous plan of the problem (a re-plan's current plan), seeds the search
     with its regions (:func:`warm_node`).
 
+    Where the flows of :mod:`planner.posture.transitions` are in the relaxation, a node whose toes
+    all lie in allowed regions may still bound below its plan's own cost (its weights spread over
+    regions the toes are not on); it is then branched on the most spread weights.
+
     What it costs on the obstacle scenario, 8 rounds (96 binaries): 42 node solves of ~5 ms each.
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
@@ -410,7 +493,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
         node = warm_node(form, root, warm_start.regions[1:])
         result = solver.solve(node) if node is not None else None
         if result is not None:
-            record(result[0], result[1], node)
+            record(form.cost_of(result[1]), result[1], node)
     counter = 0
     seen = {frozenset(root.items())}
     queue = [(-np.inf, counter, root, None)]
@@ -431,14 +514,20 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             result = solver.solve(allowed)
             if result is None:
                 continue
-            node_bound, x = result
+            node_bound, x, extra = result
             counter += 1
-            heapq.heappush(queue, (max(node_bound, bound), counter, allowed, x))
+            heapq.heappush(queue, (max(node_bound, bound), counter, allowed, (x, extra)))
             continue
+        x, extra = x
         worst = branch_key(x, allowed)
-        if worst is None:   # every relaxed toe lies in an allowed region: the relaxation is a plan
-            record(bound, x, allowed)
-            continue
+        if worst is None:   # every relaxed toe lies in an allowed region: a plan
+            cost = form.cost_of(x)
+            record(cost, x, allowed)
+            # its cost is the bound unless the flows' weights are still spread (then the bound is
+            # below the plan's own cost): branch on them
+            worst = solver.spread_key(extra, allowed) if cost - bound > rel_gap * abs(cost) else None
+            if worst is None:
+                continue
         for r in sorted(allowed[worst]):
             child = dict(allowed)
             child[worst] = frozenset([r])

@@ -23,7 +23,9 @@ from planner import (
     terrain_suite,
 )
 from planner.posture import COM
+from planner.posture.bnb import NodeSolver
 from planner.posture.hulls import hull_3d, region_hull
+from planner.posture.transitions import transition_flows
 
 TOL = 1e-5  # [m], [rad]: solver feasibility tolerances are 1e-6 and below
 
@@ -299,6 +301,8 @@ def test_the_branch_and_bound_reaches_the_scip_optimum(name):
     bnb = planner_with(solver="bnb").plan(terrain, rounds)
     assert bnb.status == Status.OPTIMAL and bnb.gap <= 1e-4 and bnb.n_binary == scip.n_binary
     _check_plan(terrain, bnb, planner)
+    # on the steps the B&B's nodes carry the toes' transition flows: this checks them against SCIP
+    assert (transition_flows(planner.formulation(terrain, rounds)) is not None) == (name == "steps")
     # both proven within 1e-4 of their own bound; SCIP's tolerances (1e-6 on the cones) allow it a
     # slightly different cost, so compare at a little more than the gap
     assert bnb.cost == pytest.approx(scip.cost, rel=2e-4)
@@ -386,8 +390,9 @@ def test_interleaved_gait_keeps_each_toe_in_reach_of_the_next_body_too():
 
 @pytest.mark.parametrize("solver", ["bnb", "scip"])
 def test_a_time_limit_returns_the_best_plan_so_far_or_says_none_was_found(solver):
-    terrain = scenarios.steps()
-    plan = planner_with(solver=solver, time_limit=0.3).plan(terrain, 6)
+    # the 12-round obstacle: ~1 s to proven optimality for the B&B, tens of seconds for SCIP
+    terrain = scenarios.obstacle()
+    plan = planner_with(solver=solver, time_limit=0.3).plan(terrain, scenarios.ROUNDS["obstacle"])
     assert plan.solve_time < 5.0
     if plan.found:
         assert plan.status == Status.FEASIBLE and plan.gap > 1e-4 and "gap" in plan.reason
@@ -411,6 +416,29 @@ def test_regions_whose_clearance_no_posture_within_the_bounds_meets_are_no_candi
             assert "front" not in names, (j, leg)
         if highest[2] > top + 0.3 and highest[1] > front + 0.3:
             assert {"front", "upper"} <= names, (j, leg, names)
+
+
+def test_transition_flows_tighten_the_relaxation_on_steps_and_are_exact_at_a_plan():
+    """The flows of each toe's regions over the rounds raise the bound of the B&B's root on the
+    steps (the relaxed toes must pay the moves onto the step's face and off it), never above the
+    optimum, and at a node that fixes every region the bound is the plan's own cost."""
+    terrain, rounds = scenarios.steps(), 6
+    planner = PosturePlanner()
+    form = planner.formulation(terrain, rounds)
+    flows = transition_flows(form)
+    assert flows is not None and flows.legs == tuple(range(6))
+    plan = planner.plan(terrain, rounds)
+    assert plan.status == Status.OPTIMAL
+    root = {key: frozenset(options) for key, options in form.candidates.items()}
+    with_flows, without = NodeSolver(form).solve(root)[0], NodeSolver(form, transitions=False).solve(root)[0]
+    assert without + 1e-3 * plan.cost < with_flows <= plan.cost * (1 + 1e-6)
+    index = {region.name: k for k, region in enumerate(form.regions)}
+    at_plan = {(j, leg): frozenset([index[plan.regions[j][leg]]]) for (j, leg) in form.candidates}
+    bound, x, extra = NodeSolver(form).solve(at_plan)
+    assert bound == pytest.approx(form.cost_of(x), rel=1e-6) and bound == pytest.approx(plan.cost, rel=1e-6)
+    weights = flows.weights(extra, form.n)
+    assert all(weights[(j, leg, r)] == pytest.approx(float(r == index[plan.regions[j][leg]]), abs=1e-6)
+               for (j, leg, r) in weights)
 
 
 def test_region_hulls_are_the_convex_hulls_of_the_regions(rng):
