@@ -22,7 +22,8 @@ such a plan; (b) and (c) record the time each incumbent was found. The optima ar
 Run: ``python bench/posture_planner.py [--baseline-limit 120] [--repeats 5]``
 
 ``--suite`` instead times every terrain of :func:`planner.terrain_suite` at its rounds: the default
-backend (the own B&B) against SCIP (``--scip-limit`` per terrain) on the same formulation, their
+backend (the own B&B, the median of ``--suite-repeats`` runs, all of them before SCIP's) against
+SCIP (``--scip-limit`` per terrain, once) on the same formulation, their
 ratio, the nodes each searched, the relative difference of their optima (within 1e-4 where both
 are proven; SCIP reports some dearer plans as optimal), and the B&B's worst and median
 time against the targets (every terrain <= 420 ms, median <= 100 ms).
@@ -111,6 +112,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="with --suite: the suite's seed")
     parser.add_argument("--scip-limit", type=float, default=60.0,
                         help="with --suite: SCIP's time limit per terrain [s]; a capped run prints '>='")
+    parser.add_argument("--suite-repeats", type=int, default=3,
+                        help="with --suite: B&B runs per terrain, the median printed (SCIP runs once)")
     parser.add_argument("--terrains", nargs="+",
                         help="with --suite or --replan: only these terrains (names)")
     parser.add_argument("--replan", action="store_true",
@@ -181,10 +184,15 @@ def suite(args: argparse.Namespace) -> None:
     """The B&B against SCIP on every terrain of the suite (module docstring)."""
     entries = [e for e in terrain_suite(seed=args.seed) if not args.terrains or e.name in args.terrains]
     print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    # all the B&B's solves first, then SCIP's: a SCIP model freed during a B&B solve cost it ~0.2 s
+    bnb_plans = []
+    for entry in tqdm(entries, desc="B&B"):
+        runs = [PosturePlanner(settings=PostureSettings(solver="bnb", time_limit=120.0)).plan(
+            entry.terrain, entry.rounds) for _ in range(args.suite_repeats)]
+        bnb_plans.append(sorted(runs, key=lambda plan: plan.solve_time)[len(runs) // 2])   # the median run
+    print(f"load average after the B&B's solves: {os.getloadavg()[0]:.2f}")
     rows = []
-    for entry in tqdm(entries, desc="terrains"):
-        bnb = PosturePlanner(settings=PostureSettings(solver="bnb", time_limit=120.0)).plan(
-            entry.terrain, entry.rounds)
+    for entry, bnb in zip(tqdm(entries, desc="SCIP"), bnb_plans):
         scip = PosturePlanner(settings=PostureSettings(solver="scip", time_limit=args.scip_limit)).plan(
             entry.terrain, entry.rounds)
         rows.append((entry, bnb, scip))

@@ -439,7 +439,8 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     all lie in allowed regions may still bound below its plan's own cost (its weights spread over
     regions the toes are not on); it is then branched on the most spread weights.
 
-    What it costs on the obstacle scenario, 8 rounds (96 binaries): 42 node solves of ~5 ms each.
+    What it costs on the obstacle scenario, 8 rounds (48 binaries): 17 node solves of ~5 ms each;
+    at 12 rounds (120 binaries) 174 of ~8 ms.
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
     """

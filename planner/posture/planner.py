@@ -3,10 +3,10 @@
 Backends (one module each, all solving the same :class:`~planner.posture.formulation.Formulation`):
 
 * ``solver="bnb"`` (default): the project's own branch-and-bound over region assignments with
-  Clarabel solving each node's convex relaxation (:mod:`planner.posture.bnb`): 10-20x faster than
-  SCIP on every terrain of :func:`planner.terrain_suite` measured (obstacle, 8 rounds: proven
-  optimal in ~0.3 s against ~15 s), never a worse optimum (``tests/planner/posture``: SCIP proves a
-  plan 3 % dearer than the B&B's optimal on the suite's steps-3);
+  Clarabel solving each node's convex relaxation (:mod:`planner.posture.bnb`): 10-100x faster than
+  SCIP on the terrains of :func:`planner.terrain_suite` (obstacle, 8 rounds: proven optimal in
+  ~0.1 s against ~11 s; bench/posture_planner.py), never a worse optimum (``tests/planner/posture``:
+  SCIP proves a plan 3 % dearer than the B&B's optimal on the suite's steps-3);
 * ``solver="scip"`` (the reference): the MICP built directly in SCIP through pyscipopt
   (:mod:`planner.posture.scip`);
 * ``solver="gurobi"``: gurobipy, only when asked for; raises
