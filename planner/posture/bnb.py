@@ -169,30 +169,25 @@ class NodeSolver:
             rhs.append(vector)
             offset += k
 
+        def add_rows(triplets):   # rows that are the same in every node: (row, col, value, rhs)
+            nonlocal offset
+            r, c, v, b = triplets
+            rows.append(r + offset)
+            cols.append(c)
+            vals.append(v)
+            rhs.append(b)
+            offset += len(b)
+
         for key, (e, f, _, _) in zip(self.keys, pieces):
             add(e, f, form.toe_index(*key))
-        r, c, v, b = self.fixed_eq
-        rows.append(r + offset)
-        cols.append(c)
-        vals.append(v)
-        rhs.append(b)
-        offset += len(b)
+        add_rows(self.fixed_eq)
         n_eq = offset
-        r, c, v, b = self.fixed
-        rows.append(r + offset)
-        cols.append(c)
-        vals.append(v)
-        rhs.append(b)
-        offset += len(b)
+        add_rows(self.fixed)
         for key, (_, _, c_rows, d) in zip(self.keys, pieces):
             add(c_rows, d, form.toe_index(*key))
         n_ineq = offset - n_eq
         self._n_eq, self._n_ineq = n_eq, n_ineq
-        r, c, v, b = self.soc
-        rows.append(r + offset)
-        cols.append(c)
-        vals.append(v)
-        rhs.append(b)
+        add_rows(self.soc)
         coo = (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))
         cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_ineq)] + [
             clarabel.SecondOrderConeT(4)] * self.n_soc
