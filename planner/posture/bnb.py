@@ -43,7 +43,7 @@ class NodeSolver:
         self.flows = transition_flows(form) if transitions else None
         flows = self.flows
         self.n_total = n + (flows.n_extra if flows is not None else 0)
-        """Columns of a node's problem: x, then the flows' weights and arcs."""
+        """Columns of a node's problem: x, then the flows' arcs."""
         self.cost = (flows.P, flows.c, flows.const) if flows is not None else (form.P, form.c, form.const)
         """The nodes' cost ``(P, c, const)`` over those columns."""
         self.P = sp.triu(2.0 * self.cost[0]).tocsc()
@@ -500,13 +500,13 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
         if time.perf_counter() - start > time_limit:
             timed_out = True
             break
-        bound, _, allowed, x = heapq.heappop(queue)
+        bound, _, allowed, solved = heapq.heappop(queue)   # solved: (x, extra) once solved
         lower_bound = bound
         if bound >= best[0] - rel_gap * abs(best[0]):   # every node left is as bad: proven
             lower_bound = min(bound, best[0])
             pruned_by_bound = True
             break
-        if x is None:   # lazily solve the node when it is first taken
+        if solved is None:   # lazily solve the node when it is first taken
             result = solver.solve(allowed)
             if result is None:
                 continue
@@ -514,7 +514,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             counter += 1
             heapq.heappush(queue, (max(node_bound, bound), counter, allowed, (x, extra)))
             continue
-        x, extra = x
+        x, extra = solved
         worst = branch_key(x, allowed)
         if worst is None:   # every relaxed toe lies in an allowed region: a plan
             cost = form.cost_of(x)
