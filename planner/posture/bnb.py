@@ -15,7 +15,7 @@ from planner.conic import clarabel_settings, status_of
 from planner.posture.formulation import ROUND_SIZE, RPY, Formulation
 from planner.posture.hulls import region_hull
 from planner.posture.result import PosturePlan, found_plan, not_found_plan, time_to_within
-from planner.posture.transitions import transition_flows
+from planner.posture.transitions import plane_coordinate, transition_flows
 from planner.status import Status
 
 
@@ -360,13 +360,9 @@ def needed_step_rows(form: Formulation) -> np.ndarray:
     candidate regions in both rounds (a vertical wall's x, say) cannot step."""
     fixed = {}
     for (j, leg), options in form.candidates.items():
-        planes = {(tuple(np.round(form.regions[r].normal, 12)), round(form.regions[r].plane()[1], 12))
-                  for r in options}
-        if len(planes) == 1:
-            (normal, d), = planes
-            axis = np.flatnonzero(np.abs(np.array(normal)) > 1 - 1e-12)
-            if axis.size == 1:
-                fixed[(j, leg)] = (int(axis[0]), d)
+        planes = {plane_coordinate(form.regions[r]) for r in options}
+        if len(planes) == 1 and None not in planes:
+            fixed[(j, leg)] = planes.pop()
     keep = []
     row = 0
     for j in range(2, form.rounds + 1):

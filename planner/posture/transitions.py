@@ -35,13 +35,14 @@ _AXIS_TOL = 1e-12
 
 
 def plane_coordinate(region) -> tuple[int, float] | None:
-    """``(axis, value)`` when the region's plane is ``p[axis] == value`` (an axis-aligned wall), else None."""
+    """``(axis, value)`` when the region's plane is ``p[axis] == value`` (an axis-aligned wall), else
+    None; the value rounded to 1e-12 m, so that regions of one wall plane compare equal."""
     normal, d = region.plane()
     axis = np.flatnonzero(np.abs(np.abs(normal) - 1.0) <= _AXIS_TOL)
     if axis.size != 1:
         return None
     a = int(axis[0])
-    return a, float(d / normal[a])
+    return a, round(float(d / normal[a]), 12)
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,7 +56,6 @@ class TransitionFlows:
         into: the columns of the arcs into each ``(j, leg, r)``: their sum is the weight ``w[j, leg, r]``.
         bounded: the ``(j, leg, r)`` of a (round, toe) with more than one candidate, in the order
             of :attr:`weight_rows`.
-        n_extra: flow columns.
         eq, eq_rhs: conservation and the plane coordinate, ``eq @ [x; flows] == eq_rhs``.
         nonneg: ``-f <= 0``, as rows over ``[x; flows]`` (right-hand side 0).
         weight_rows: ``w[j, leg, r] <= u`` for each of :attr:`bounded`; a node sets ``u`` to 1
@@ -68,7 +68,6 @@ class TransitionFlows:
     arcs: list
     into: dict
     bounded: list
-    n_extra: int
     eq: sp.csr_matrix
     eq_rhs: np.ndarray
     nonneg: sp.csr_matrix
@@ -76,6 +75,11 @@ class TransitionFlows:
     P: sp.csc_matrix
     c: np.ndarray
     const: float
+
+    @property
+    def n_extra(self) -> int:
+        """Flow columns: one per arc."""
+        return len(self.arcs)
 
     def weight_bounds(self, allowed: dict) -> np.ndarray:
         """``u`` of :attr:`weight_rows` at a node allowing ``allowed[(j, leg)]`` (frozensets of regions)."""
@@ -161,8 +165,8 @@ def transition_flows(form: Formulation) -> TransitionFlows | None:
     weight_rows = sp.csr_matrix((np.ones(len(entries)), ([k for k, _ in entries], [f for _, f in entries])),
                                 shape=(len(bounded), n_total))
     P, c, const = _cost(form, legs, planes, index, arcs, n_total)
-    return TransitionFlows(tuple(legs), arcs, into, bounded, len(arcs), eq, np.array(rhs), nonneg,
-                           weight_rows, P, c, const)
+    return TransitionFlows(tuple(legs), arcs, into, bounded, eq, np.array(rhs), nonneg, weight_rows,
+                           P, c, const)
 
 
 def _cost(form: Formulation, legs: list[int], planes: list, index: dict, arcs: list,
