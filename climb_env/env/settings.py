@@ -155,6 +155,12 @@ class EnvSettings:
     robustness study had servos at 0.82-0.93 of nominal). Without randomisation the two agree.
     ``expert_knowledge="privileged"`` implies it."""
 
+    expert_tracks_plan: bool = True
+    """The expert executes the plan: the forces of the plan's upcoming instant, projected onto the
+    safe set at the measured stance (the nearest forces balancing the load there), instead of the
+    force planner's optimum at the measured stance. The optimum at a stance a few millimetres off
+    the planned one puts the internal (squeeze) forces elsewhere: the forces commanded on the steps
+    climb were 13 % off the plan at the 90th percentile (0.1 % tracking)."""
     expert_continuity: bool = True
     """Where the expert's loaded force planner finds no forces, it takes the safe forces nearest to
     those commanded now; off, the optimum of the plan's own force problem, which can be 70 N away

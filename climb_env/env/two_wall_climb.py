@@ -84,13 +84,14 @@ from planner import (
     N_LEGS,
     ClimbPlan,
     ForcePlanner,
+    ForceProjector,
     Hexapod,
     Stance,
     StanceMatrices,
     StartPosture,
     Terrain,
     UnreachableError,
-    project_forces,
+    replan_forces,
     replan_remaining,
     rpy_from_rotation,
     wall_of,
@@ -134,20 +135,23 @@ class TwoWallClimbEnv(gym.Env):
         self.settings = settings = (settings if settings is not None else EnvSettings()).replace(**changes)
         """The environment's settings, validated (one frozen value)."""
         self.render_mode = render_mode
-        self.plan = plan = self._plan(scenario, plan, rounds)
+        self.plan = plan = self._loaded_plan(self._plan(scenario, plan, rounds), settings)
+        """The climb the environment executes: the planner's postures, their forces planned with
+        every stance toe between ``expert_min_normal_force`` and ``expert_max_normal_force`` where
+        such forces are safe (:attr:`planner.ForceSettings.preferred_normal_force`)."""
         self.hexapod = Hexapod(plan.params)
         self.terrain = plan.terrain if settings.mu is None else plan.terrain.with_mu(settings.mu)
         """The walls simulated when nothing is randomised."""
         within_box = dataclasses.replace(plan.force_settings, max_normal_force=settings.normal_force_range[1],
                                          max_tangent_force=settings.tangent_force_max)
-        least = max(settings.expert_min_normal_force, within_box.min_normal_force)
-        loaded = dataclasses.replace(within_box, min_normal_force=least, max_normal_force=max(
-            least, min(settings.expert_max_normal_force, within_box.max_normal_force)))
-        self.expert_planners = tuple(ForcePlanner(self.hexapod, force)
-                                     for force in dict.fromkeys((loaded, within_box)))
-        """The expert: the plan's force planner within the action's box, first with every stance
-        toe's normal force between ``expert_min_normal_force`` and ``expert_max_normal_force``, then
-        (where that is infeasible) as the plan."""
+        loaded = within_box.preferred()
+        self.expert_planners = tuple(ForcePlanner(self.hexapod, force) for force in dict.fromkeys(
+            (loaded, dataclasses.replace(within_box, preferred_normal_force=None))))
+        """The expert's force planners: the plan's force problem within the action's box, first with
+        every stance toe's normal force in the plan's band, then (where that is infeasible) without."""
+        self.expert_projector = ForceProjector(self.hexapod)
+        """The expert's projection onto those planners' feasible sets (its own: a shared one's
+        re-used problems make the last bits of a solution depend on what it solved before)."""
         self.sim = ClimbSim(self.terrain, plan.params,
                             time_step=1.0 / (settings.control_hz * settings.substeps),
                             substeps=settings.substeps, solver_iterations=settings.solver_iterations,
@@ -191,6 +195,16 @@ class TwoWallClimbEnv(gym.Env):
         self._tracking = ForceTracking(settings.force_tracking_gain, settings.force_tracking_limit)
         self._turn = (TurnFilter(settings.swing_turn_time_constant, 1.0 / settings.control_hz)
                       if settings.swing_rotation_correction else None)
+
+    @staticmethod
+    def _loaded_plan(plan: ClimbPlan, settings: EnvSettings) -> ClimbPlan:
+        """``plan`` with its forces planned again within the expert's band of normal forces (the
+        same postures; the plan itself where it already has that band)."""
+        band = (settings.expert_min_normal_force, settings.expert_max_normal_force)
+        if plan.force_settings.preferred_normal_force == band:
+            return plan
+        banded = dataclasses.replace(plan.force_settings, preferred_normal_force=band)
+        return replan_forces(plan, force=banded)
 
     @staticmethod
     def _plan(scenario, plan: ClimbPlan | None, rounds: int | None) -> ClimbPlan:
@@ -396,9 +410,14 @@ class TwoWallClimbEnv(gym.Env):
         return self._readout.contacts.forces.copy()
 
     def expert_action(self) -> np.ndarray:
-        """The force planner's forces at the measured stance, in action units, (18,) float32.
+        """The plan's forces made safe at the measured stance, in action units, (18,) float32.
 
-        The planner solves within the action's box (``normal_force_range``,
+        With ``expert_tracks_plan`` (the default) the forces of the plan's upcoming instant,
+        projected onto the safe set at the measured stance (the nearest forces that balance the
+        load there within the plan's S_mu, S_tau, normal-force band and the action's box): the
+        plan executed, its forces within a median 0.01 % of those commanded on the built-ins.
+        Where that set is empty, or without tracking, the force planner's optimum at the measured
+        stance. The planner solves within the action's box (``normal_force_range``,
         ``tangent_force_max``), so the action is its balanced set exactly. Clipping an unbounded
         optimum instead (normals up to ≈ 260 N at a six-leg stance) leaves a net force: on angled
         walls the clipped normals' sideways components no longer cancel the friction that holds
@@ -419,7 +438,8 @@ class TwoWallClimbEnv(gym.Env):
         if step == self._step:
             return forces
         try:
-            forces = self._expert_forces(self.measured_stance(), self.controller.last_forces)
+            forces = self._expert_forces(self.measured_stance(), self.controller.last_forces,
+                                         self._upcoming().instant)
         except ValueError:  # a non-finite measurement: the episode is ending anyway
             forces = None
         if forces is None:
@@ -427,10 +447,14 @@ class TwoWallClimbEnv(gym.Env):
         self._expert_cache = (self._step, forces)
         return forces
 
-    def _expert_forces(self, stance: Stance, reference: np.ndarray | None = None) -> np.ndarray | None:
-        """The expert's forces at ``stance`` (6, 3) [N, world frame], or None where none are safe.
+    def _expert_forces(self, stance: Stance, reference: np.ndarray | None = None,
+                       instant: int = 0) -> np.ndarray | None:
+        """The expert's forces at ``stance`` (6, 3) [N, world frame] on the way to the plan's
+        ``instant``, or None where none are safe.
 
-        The first of :attr:`expert_planners` finds them; where it cannot and the forces commanded
+        With ``expert_tracks_plan``, the plan's forces of ``instant`` projected onto the first of
+        :attr:`expert_planners`' feasible sets. Where that set is empty (or without tracking), the
+        first planner's optimum; where it cannot and the forces commanded
         now are known (``reference``), with ``expert_continuity`` the safe forces nearest to those
         (the plan's S_mu, S_tau, f_min and the action's box: the last planner's feasible set), else
         the last planner's optimum.
@@ -438,13 +462,21 @@ class TwoWallClimbEnv(gym.Env):
         obstacle climb under randomisation): a neighbour unloads, lifts off and slides.
         """
         first, *others = self.expert_planners
+        if self.settings.expert_tracks_plan:
+            loaded = first.settings
+            nearest = self.expert_projector.project(
+                stance, self.controller.plan.forces[instant], loaded.s_mu, loaded.min_s_tau,
+                loaded.min_normal_force, loaded.max_normal_force, loaded.max_tangent_force)
+            if nearest.feasible:
+                return nearest.forces
         result = first.solve(stance)
         if result.found:
             return result.forces
         if reference is not None and self.settings.expert_continuity:
             safe = others[-1].settings if others else first.settings
-            nearest = project_forces(stance, reference, self.hexapod, safe.s_mu, safe.min_s_tau,
-                                     safe.min_normal_force, safe.max_normal_force, safe.max_tangent_force)
+            nearest = self.expert_projector.project(stance, reference, safe.s_mu, safe.min_s_tau,
+                                                    safe.min_normal_force, safe.max_normal_force,
+                                                    safe.max_tangent_force)
             return nearest.forces if nearest.feasible else None
         for planner in others:
             result = planner.solve(stance)

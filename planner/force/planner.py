@@ -65,6 +65,11 @@ class ForceSettings:
         max_normal_force: largest normal force at a stance toe [N] (paper: none, ``inf``).
         max_tangent_force: largest magnitude of each tangential component (t1, t2) of a stance
             toe's force [N] (paper: none, ``inf``).
+        preferred_normal_force: a band (low, high) [N] for every stance toe's normal force, kept
+            wherever forces within it meet every other constraint; elsewhere the problem above as
+            set (None: that problem only, the paper's). Not the paper's: its optimum leaves some
+            stance toes at 0-5 N, which realised slide with a tangential force of the same size
+            (docs/ARCHITECTURE.md, Executed safety). :meth:`preferred` is the band's problem.
     """
 
     s_mu: float = DEFAULT_S_MU
@@ -74,6 +79,7 @@ class ForceSettings:
     min_normal_force: float = 0.0
     max_normal_force: float = math.inf
     max_tangent_force: float = math.inf
+    preferred_normal_force: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name, low in (("s_mu", 1.0), ("min_s_tau", 1.0), ("normal_weight", 0.0),
@@ -90,7 +96,24 @@ class ForceSettings:
             raise InvalidInputError(f"ForceSettings.max_normal_force ({self.max_normal_force} N) is below "
                                     f"min_normal_force ({self.min_normal_force} N); no force meets both")
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, float(getattr(self, f.name)))
+            if f.name != "preferred_normal_force":
+                object.__setattr__(self, f.name, float(getattr(self, f.name)))
+        if self.preferred_normal_force is not None:
+            band = tuple(float(v) for v in np.asarray(self.preferred_normal_force, dtype=float).ravel())
+            if len(band) != 2 or not (np.isfinite(band[0]) and 0.0 <= band[0] <= band[1] and band[1] > 0):
+                raise InvalidInputError("ForceSettings.preferred_normal_force must be a band (low, high), "
+                                        f"0 <= low <= high [N], or None; got {self.preferred_normal_force}")
+            object.__setattr__(self, "preferred_normal_force", band)
+
+    def preferred(self) -> ForceSettings | None:
+        """The problem within :attr:`preferred_normal_force`: its band intersected with the
+        normal-force bounds (and never below ``min_normal_force``), or None without a band."""
+        if self.preferred_normal_force is None:
+            return None
+        low = max(self.preferred_normal_force[0], self.min_normal_force)
+        high = max(low, min(self.preferred_normal_force[1], self.max_normal_force))
+        return dataclasses.replace(self, min_normal_force=low, max_normal_force=high,
+                                   preferred_normal_force=None)
 
     @property
     def box(self) -> ForceBox:
@@ -163,7 +186,8 @@ class ForcePlanner:
     Args:
         hexapod: the robot (default parameters when None).
         settings: what to solve for (:class:`ForceSettings`; its defaults are the paper's problem
-            with a tiny tie-break).
+            with a tiny tie-break). With a ``preferred_normal_force`` band, :meth:`solve` solves the
+            band's problem first and the settings' own only where that one has no solution.
     """
 
     def __init__(self, hexapod: Hexapod | None = None, settings: ForceSettings | None = None) -> None:
@@ -173,11 +197,13 @@ class ForcePlanner:
         self.settings = settings if settings is not None else ForceSettings()
         self._box = self.settings.box
         self._problems: dict[tuple[bool, ...], tuple[ContactRows, ClarabelProblem]] = {}
+        preferred = self.settings.preferred()
+        self._preferred = ForcePlanner(self.hexapod, preferred) if preferred is not None else None
 
     @property
     def n_problems(self) -> int:
-        """How many SOCPs have been built: one per stance mask seen, each re-solved since."""
-        return len(self._problems)
+        """How many SOCPs have been built: one per stance mask seen (and band), each re-solved since."""
+        return len(self._problems) + (self._preferred.n_problems if self._preferred is not None else 0)
 
     @property
     def weight(self) -> float:
@@ -220,6 +246,15 @@ class ForcePlanner:
         """Plan the contact forces for ``stance``; infeasibility is a result, not an exception."""
         if not isinstance(stance, Stance):
             raise InvalidInputError(f"solve() takes a planner.Stance, got {type(stance).__name__}")
+        if self._preferred is not None:
+            within = self._preferred.solve(stance)
+            if within.found:
+                return within
+            result = self._solve(stance)
+            return dataclasses.replace(result, solve_time=result.solve_time + within.solve_time)
+        return self._solve(stance)
+
+    def _solve(self, stance: Stance) -> ForceResult:
         mats = StanceMatrices.of(self.hexapod, stance)
         rows, problem = self._problem(stance)
         a, b, q = self._data(rows, mats)

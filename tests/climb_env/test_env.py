@@ -158,18 +158,28 @@ def test_actions_map_onto_the_documented_force_ranges():
     env.close()
 
 
-def test_expert_is_the_force_planner_at_the_measured_stance():
-    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+@pytest.mark.parametrize("tracks", [True, False])
+def test_expert_is_the_plan_made_safe_or_the_force_planner_at_the_measured_stance(tracks):
+    env = gym.make("TwoWallClimb-v0", scenario="parallel", expert_tracks_plan=tracks)
     u = env.unwrapped
     env.reset(seed=0)
     for _ in range(3):
         env.step(u.expert_action())
     stance = u.measured_stance()
-    result = u.expert_planners[0].solve(stance)
-    assert result.found
     np.testing.assert_allclose(stance.toes, u.sim.toe_positions())
     np.testing.assert_array_equal(stance.in_stance, u.command.in_stance)
     forces = u.action_to_forces(u.expert_action())
+    loaded = u.expert_planners[0].settings
+    if tracks:   # the plan's forces of the upcoming instant, projected at the measured stance
+        planned = u.controller.plan.forces[u.command.instant]
+        result = u.expert_projector.project(stance, planned, loaded.s_mu, loaded.min_s_tau,
+                                            loaded.min_normal_force, loaded.max_normal_force,
+                                            loaded.max_tangent_force)
+        assert result.feasible
+        assert np.abs(result.forces - planned).max() < 5.0   # the plan, nudged to balance here
+    else:
+        result = u.expert_planners[0].solve(stance)
+        assert result.found
     np.testing.assert_allclose(forces[stance.in_stance], result.forces[stance.in_stance], atol=1e-3)
     # Equilibrium: the walls carry the robot's weight.
     assert forces.sum(axis=0)[2] == pytest.approx(u.hexapod.params.weight, rel=1e-3)
@@ -335,7 +345,12 @@ def test_mu_override_and_an_explicit_plan():
     env = gym.make("TwoWallClimb-v0", plan=plan, mu=0.7)
     u = env.unwrapped
     env.reset(seed=0)
-    assert u.plan is plan
+    # the given postures, their forces planned again within the expert's band of normal forces
+    np.testing.assert_array_equal(u.plan.com, plan.com)
+    np.testing.assert_array_equal(u.plan.toes, plan.toes)
+    band = (u.settings.expert_min_normal_force, u.settings.expert_max_normal_force)
+    assert u.plan.force_settings.preferred_normal_force == band
+    assert gym.make("TwoWallClimb-v0", plan=u.plan).unwrapped.plan is u.plan  # it has the band already
     for wall in u.sim.wall_ids:
         friction = pb.getDynamicsInfo(wall, -1, physicsClientId=u.sim.client_id)[1]
         assert friction * TOE_FRICTION == pytest.approx(0.7)

@@ -10,6 +10,7 @@ import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
 from climb_env import SafetyFilter, TwoWallClimbEnv
 from climb_env.sim import ROLLING_FRICTION, TOE_FRICTION
 from climb_env.studies import expert_climb, play
+from climb_env.studies.compare_plan import agreement, simulate_against_plan
 from climb_env.studies.margin import MUS, TARGET_S_MU
 from climb_env.studies.robustness import robustness_study
 from planner import PostureSettings, plan_climb, replan_forces, terrain_suite
@@ -149,3 +150,24 @@ def test_the_filter_keeps_every_stance_toe_loaded_so_each_keeps_its_margin():
 def test_a_random_agent_inside_the_filter_climbs_every_built_in(scenario):
     study = robustness_study([scenario], seeds=3, agents=["random-in-filter"], progress=False)
     assert [e.outcome for e in study.episodes] == ["climbs"] * 3, study.table()
+
+
+def test_the_expert_executes_the_plan_and_the_simulator_realises_it():
+    """The plan's forces keep every stance toe within the expert's band, the expert commands them
+    (made safe at the measured stance) and the simulated normal forces follow within compare-plan's
+    target (median 5 %, 90th percentile 10 %). Re-optimising at the measured stance instead puts
+    the squeeze elsewhere: commanded and planned forces then differ by more than 5 % at the 90th
+    percentile."""
+    env = TwoWallClimbEnv("parallel")
+    low, high = env.plan.force_settings.preferred_normal_force
+    for k in range(env.plan.n_instants):
+        legs = env.plan.in_stance[k]
+        normal = np.einsum("lj,lj->l", env.plan.forces[k], env.plan.normals[k])[legs]
+        assert np.all(normal >= low - 1e-3) and np.all(normal <= high + 1e-3), k
+    record = simulate_against_plan(env)
+    assert record["info"]["is_success"]
+    tracked = agreement(env.plan, record)
+    assert tracked["commanded_p90_relative_error"] < 0.01
+    assert tracked["normal_median_relative_error"] < 0.05 and tracked["normal_p90_relative_error"] < 0.10
+    untracked = TwoWallClimbEnv("parallel", expert_tracks_plan=False)
+    assert agreement(untracked.plan, simulate_against_plan(untracked))["commanded_p90_relative_error"] > 0.05

@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 
@@ -140,6 +142,44 @@ def test_force_bounds_that_cannot_carry_the_weight_are_an_infeasible_result():
     assert "force bounds" in result.reason
 
 
+@pytest.mark.parametrize("lifted", [None, 2])
+def test_a_preferred_band_keeps_every_stance_toe_within_it_where_that_is_safe(rng, lifted):
+    hexapod = Hexapod()
+    low, high = 30.0, 80.0
+    paper = ForcePlanner(hexapod)
+    only_band = ForcePlanner(hexapod, ForceSettings(min_normal_force=low, max_normal_force=high))
+    banded = ForcePlanner(hexapod, ForceSettings(preferred_normal_force=(low, high)))
+    binding = 0
+    for _ in range(4):
+        stance = perturbed_stance(hexapod, rng, lifted)
+        optimum, within = paper.solve(stance), banded.solve(stance)
+        assert optimum.found and within.found
+        check_physics(hexapod, stance, within)
+        if not only_band.solve(stance).found:  # no safe forces in the band: the paper's optimum
+            np.testing.assert_allclose(within.forces, optimum.forces, atol=1e-9)
+            continue
+        normal = within.forces_local[stance.legs, 0]
+        assert np.all(normal >= low * (1 - 1e-6)) and np.all(normal <= high * (1 + 1e-6))
+        paper_normal = optimum.forces_local[stance.legs, 0]
+        binding += int(paper_normal.min() < low or paper_normal.max() > high)
+    assert binding > 0, "somewhere the paper's optimum leaves the band and safe forces within it exist"
+
+
+def test_a_band_that_cannot_carry_the_weight_falls_back_to_the_settings_own_problem(rng):
+    hexapod = Hexapod()
+    stance = perturbed_stance(hexapod, rng)
+    # at most 5 N per toe cannot hold m g inside mu/S_mu cones (see the test above)
+    banded = ForcePlanner(hexapod, ForceSettings(preferred_normal_force=(0.0, 5.0))).solve(stance)
+    paper = ForcePlanner(hexapod).solve(stance)
+    assert banded.found and paper.found
+    np.testing.assert_allclose(banded.forces, paper.forces, atol=1e-9)
+    settings = ForceSettings(min_normal_force=10.0, max_normal_force=100.0,
+                             preferred_normal_force=(5.0, 150.0))
+    band = settings.preferred()
+    assert (band.min_normal_force, band.max_normal_force, band.preferred_normal_force) == (10.0, 100.0, None)
+    assert ForceSettings().preferred() is None
+
+
 def test_low_friction_is_an_infeasible_result_with_a_reason():
     hexapod = Hexapod()
     result = ForcePlanner(hexapod).solve(nominal_stance(hexapod, mu=0.1))
@@ -182,6 +222,9 @@ def test_bad_planner_settings_raise():
         ForceSettings(min_normal_force=20.0, max_normal_force=10.0)
     with pytest.raises(InvalidInputError, match="max_tangent_force"):
         ForceSettings(max_tangent_force=float("nan"))
+    for band in ((30.0, 20.0), (-1.0, 20.0), (20.0,), (float("nan"), 20.0)):
+        with pytest.raises(InvalidInputError, match="preferred_normal_force"):
+            ForceSettings(preferred_normal_force=band)
     with pytest.raises(InvalidInputError, match="ForceSettings"):
         ForcePlanner(Hexapod(), {"s_mu": 2.0})
     with pytest.raises(InvalidInputError, match="Stance"):
@@ -191,6 +234,9 @@ def test_bad_planner_settings_raise():
 def test_settings_round_trip_and_reject_unknown_keys():
     settings = ForceSettings(s_mu=2.2, max_normal_force=160.0)
     assert ForceSettings.from_dict(settings.to_dict()) == settings
+    banded = ForceSettings(preferred_normal_force=[20, 120])  # a JSON list comes back as a band
+    assert banded.preferred_normal_force == (20.0, 120.0)
+    assert ForceSettings.from_dict(json.loads(json.dumps(banded.to_dict()))) == banded
     with pytest.raises(InvalidInputError, match="unknown keys"):
         ForceSettings.from_dict({"s_mu": 2.0, "weight": 1.0})
 
