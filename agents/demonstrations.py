@@ -1,9 +1,10 @@
 """Expert demonstrations: observations with the planner's action at each, recorded and saved as ``.npz``.
 
 One recorder serves behaviour cloning and DAgger: an *acting* policy drives the environment while
-the expert labels every visited state with ``env.unwrapped.expert_action()`` (the force planner at
-the measured stance). For BC the expert acts itself (optionally with exploration noise, so the
-data covers small deviations); for DAgger the learner acts, mixed with the expert by ``beta``.
+the expert labels every visited state with ``env.unwrapped.expert_action()`` (the plan's forces
+made safe at the measured stance). For BC the expert acts itself (optionally with exploration
+noise, so the data covers small deviations); for DAgger the learner acts, mixed with the expert
+by ``beta``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The planner as an agent: the force planner's forces at the measured stance (the expert)."""
+"""The planner as an agent: the plan's forces made safe at the measured stance (the expert)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import numpy as np
 
 
 class PlannerAgent:
-    """The expert: ``env.unwrapped.expert_action()``, the force SOCP re-solved at the measured stance.
+    """The expert: ``env.unwrapped.expert_action()``, the plan's forces projected onto the safe set
+    at the measured stance (the force SOCP re-solved there where that set is empty).
 
     It reads the simulator's state, not the observation, so it needs the environment it acts in:
     pass it here or through :meth:`attach` (the evaluation does that for every episode).

@@ -6,7 +6,7 @@
     python -m climb_env margin --out runs/margin        # the margin study on the terrain suite
     python -m climb_env robustness --out runs/robustness  # randomised expert, random agent in the filter
 
-``demo`` plays the expert (the force planner at the measured stance) and writes a GIF;
+``demo`` plays the expert (the plan's forces made safe at the measured stance) and writes a GIF;
 ``compare-plan`` plays it and compares the simulated torques, friction use and normal forces
 with the plan's (the paper's Fig. 5); ``margin`` runs the expert over the terrain suite and a
 friction grid and reports how much of the planned safety factor survives execution;

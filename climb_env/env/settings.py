@@ -158,9 +158,10 @@ class EnvSettings:
     expert_tracks_plan: bool = True
     """The expert executes the plan: the forces of the plan's upcoming instant, projected onto the
     safe set at the measured stance (the nearest forces balancing the load there), instead of the
-    force planner's optimum at the measured stance. The optimum at a stance a few millimetres off
-    the planned one puts the internal (squeeze) forces elsewhere: the forces commanded on the steps
-    climb were 13 % off the plan at the 90th percentile (0.1 % tracking)."""
+    force planner's optimum at the measured stance (which it still takes while a landing leg
+    preloads, a stance the plan has no instant for). The optimum at a stance a few millimetres off
+    the planned one puts the internal (squeeze) forces elsewhere: the normal forces commanded on
+    the steps climb were 13 % off the plan at the 90th percentile (tracking: 0.1 %)."""
     expert_continuity: bool = True
     """Where the expert's loaded force planner finds no forces, it takes the safe forces nearest to
     those commanded now; off, the optimum of the plan's own force problem, which can be 70 N away

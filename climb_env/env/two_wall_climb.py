@@ -415,10 +415,11 @@ class TwoWallClimbEnv(gym.Env):
         With ``expert_tracks_plan`` (the default) the forces of the plan's upcoming instant,
         projected onto the safe set at the measured stance (the nearest forces that balance the
         load there within the plan's S_mu, S_tau, normal-force band and the action's box): the
-        plan executed, its forces within a median 0.01 % of those commanded on the built-ins.
-        Where that set is empty, or without tracking, the force planner's optimum at the measured
-        stance. The planner solves within the action's box (``normal_force_range``,
-        ``tangent_force_max``), so the action is its balanced set exactly. Clipping an unbounded
+        plan executed (the commanded normal forces within 0.1 % of the plan's at the 90th
+        percentile on the built-ins). While a landing leg preloads, where that set is empty, or
+        without tracking, the force planner's optimum at the measured stance. Both keep within the
+        action's box (``normal_force_range``, ``tangent_force_max``), so the action is their
+        balanced set exactly. Clipping an unbounded
         optimum instead (normals up to ≈ 260 N at a six-leg stance) leaves a net force: on angled
         walls the clipped normals' sideways components no longer cancel the friction that holds
         the body against them (≈ 25 N at 10 deg), the body drifts along y during the preload and
@@ -452,9 +453,12 @@ class TwoWallClimbEnv(gym.Env):
         """The expert's forces at ``stance`` (6, 3) [N, world frame] on the way to the plan's
         ``instant``, or None where none are safe.
 
-        With ``expert_tracks_plan``, the plan's forces of ``instant`` projected onto the first of
-        :attr:`expert_planners`' feasible sets. Where that set is empty (or without tracking), the
-        first planner's optimum; where it cannot and the forces commanded
+        With ``expert_tracks_plan`` and the instant's stance (not while a landing leg preloads), the
+        plan's forces of ``instant`` projected onto the first of :attr:`expert_planners`' feasible
+        sets. Elsewhere, or where that set is empty, the first planner's optimum: projected, the
+        plan's forces with the landing leg lifted would give it the least load the floor allows, and
+        on band-4 of the suite at its mu_min that toe, landing, sat at the edge of its cone (measured
+        S_mu 1.00; 1.37 with the optimum). Where the first planner finds none and the forces commanded
         now are known (``reference``), with ``expert_continuity`` the safe forces nearest to those
         (the plan's S_mu, S_tau, f_min and the action's box: the last planner's feasible set), else
         the last planner's optimum.
@@ -462,10 +466,11 @@ class TwoWallClimbEnv(gym.Env):
         obstacle climb under randomisation): a neighbour unloads, lifts off and slides.
         """
         first, *others = self.expert_planners
-        if self.settings.expert_tracks_plan:
+        plan = self.controller.plan
+        if self.settings.expert_tracks_plan and np.array_equal(plan.in_stance[instant], stance.in_stance):
             loaded = first.settings
             nearest = self.expert_projector.project(
-                stance, self.controller.plan.forces[instant], loaded.s_mu, loaded.min_s_tau,
+                stance, plan.forces[instant], loaded.s_mu, loaded.min_s_tau,
                 loaded.min_normal_force, loaded.max_normal_force, loaded.max_tangent_force)
             if nearest.feasible:
                 return nearest.forces

@@ -18,10 +18,10 @@ def _normal_components(forces: np.ndarray, normals: np.ndarray) -> np.ndarray:
 def simulate_against_plan(env: TwoWallClimbEnv, seed: int = 0) -> dict:
     """Play the expert and record, per control step, each leg's largest |servo torque| [N m],
     mu_c of the loaded stance toes (NaN otherwise), measured normal force [N] and the normal force
-    the step commanded [N] (the expert's forces at the measured stance, which differ from the plan's
-    on purpose: its floor and cap on the normal forces), with the step's instant and its position
-    on the plan's instant axis (instant k spans k - 0.5 .. k + 0.5), and the episode's last
-    ``info``."""
+    the step commanded [N] (the expert's forces at the measured stance: the plan's, made safe there,
+    or with ``expert_tracks_plan`` off the force planner's optimum there), with the step's instant
+    and its position on the plan's instant axis (instant k spans k - 0.5 .. k + 0.5), and the
+    episode's last ``info``."""
     env.reset(seed=seed)
     controller = env.controller
     rows = {"time_index": [], "tau_c": [], "mu_c": [], "normal": [], "commanded": [], "instant": [],

@@ -186,6 +186,24 @@ def test_expert_is_the_plan_made_safe_or_the_force_planner_at_the_measured_stanc
     env.close()
 
 
+def test_while_a_landing_leg_preloads_the_expert_takes_the_optimum_not_the_lifted_instants_forces():
+    env = gym.make("TwoWallClimb-v0", scenario="parallel")
+    u = env.unwrapped
+    env.reset(seed=0)
+    preload = next(s for s in u.controller.segments if s.phase == "preload")
+    for _ in range(preload.start + 1):
+        env.step(u.expert_action())
+    stance = u.measured_stance()
+    assert stance.in_stance.all() and not u.controller.plan.in_stance[u.command.instant].all()
+    forces = u.action_to_forces(u.expert_action())
+    optimum = u.expert_planners[0].solve(stance)
+    assert optimum.found
+    np.testing.assert_allclose(forces, optimum.forces, atol=1e-3)
+    landing = np.flatnonzero(~u.controller.plan.in_stance[u.command.instant])[0]
+    assert forces[landing] @ stance.normals[landing] > 1.2 * u.settings.expert_min_normal_force
+    env.close()
+
+
 def test_the_expert_action_is_a_balanced_force_set_as_executed():
     # The shipped angled plan's six-leg stances at a round's first push ask for the most normal
     # force; whatever the expert asks must survive the action's box, so the executed forces still
