@@ -279,7 +279,7 @@ def run_demo(args: argparse.Namespace) -> None:
         print(f"[1/4] plan for scenario '{args.scenario}' (shipped with the package):")
         if hasattr(plan, "statistics_table"):
             print(plan.statistics_table())
-        print(f"[2/4] expert demonstrations (the force planner at the measured stance, noise {args.noise})")
+        print(f"[2/4] expert demonstrations (the plan made safe at the measured stance, noise {args.noise})")
         demos = _demonstrations(args, env)
         print(f"[3/4] behaviour cloning: {args.epochs} epochs")
         model, losses = train_bc(env, demos, _bc_config(args), progress=args.progress)
