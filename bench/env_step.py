@@ -17,8 +17,8 @@ Part 2, the environment: the expert climbs the steps scenario for ``--env-steps`
 untimed pass that fills the controller's per-step kinematics cache, as every episode after the
 first finds it). Each ``env.step`` is timed whole, and ``pybullet.stepSimulation`` is wrapped to
 time the bare physics calls inside that same step, so "x bare" compares like with like: the same
-contacts, the same robot state. ``expert_action`` (a force-planner solve at the measured stance)
-is timed separately and reported on its own and together with the step.
+contacts, the same robot state. ``expert_action`` (the plan's forces projected onto the safe set
+at the measured stance) is timed separately and reported on its own and together with the step.
 
 Part 3, the environment's configuration against the reference (240 Hz physics, 8 substeps per
 control step, PyBullet's 50 contact-solver iterations, the toes' friction anchor on, the Python PD
@@ -187,7 +187,7 @@ def bench_env(n_steps: int, substeps: int) -> None:
     print(f"{'variant':44s} {'ms/step':>8s} {'steps/s':>8s} {'x bare':>7s}")
     rows = ((f"bare stepSimulation x{substeps} inside env.step", bare),
             ("env.step (PD, contacts, observation, reward)", step),
-            ("expert_action (force SOCP at measured stance)", expert),
+            ("expert_action (plan projected at stance)", expert),
             ("env.step + expert_action", step + expert))
     for name, median in rows:
         print(f"{name:44s} {1e3 * median:8.3f} {1 / median:8.0f} {median / bare:7.2f}")
