@@ -168,7 +168,7 @@ def test_a_preferred_band_keeps_every_stance_toe_within_it_where_that_is_safe(rn
 def test_a_band_that_cannot_carry_the_weight_falls_back_to_the_settings_own_problem(rng):
     hexapod = Hexapod()
     stance = perturbed_stance(hexapod, rng)
-    # at most 5 N per toe cannot hold m g inside mu/S_mu cones (see the test above)
+    # at most 5 N per toe cannot hold m g inside mu/S_mu cones (test_force_bounds_that_cannot_carry_...)
     banded = ForcePlanner(hexapod, ForceSettings(preferred_normal_force=(0.0, 5.0))).solve(stance)
     paper = ForcePlanner(hexapod).solve(stance)
     assert banded.found and paper.found
