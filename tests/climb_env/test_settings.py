@@ -43,6 +43,12 @@ def test_a_setting_outside_its_domain_names_the_field_and_what_it_must_be(field,
     assert caught.value.name == f"EnvSettings.{field}"
 
 
+def test_a_band_of_no_normal_force_is_refused_when_made_not_when_the_plan_is_solved():
+    # (0, 0) would ask the planner for a band no force bound can express (max_normal_force > 0)
+    with pytest.raises(InvalidValueError, match="EnvSettings.expert_max_normal_force must be positive"):
+        EnvSettings(expert_min_normal_force=0.0, expert_max_normal_force=0.0)
+
+
 def test_randomize_is_stored_as_a_randomization():
     assert EnvSettings().randomize == Randomization(None, None, None, None)
     assert EnvSettings(randomize=True).randomize == Randomization()
