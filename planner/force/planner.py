@@ -101,8 +101,9 @@ class ForceSettings:
         if self.preferred_normal_force is not None:
             band = tuple(float(v) for v in np.asarray(self.preferred_normal_force, dtype=float).ravel())
             if len(band) != 2 or not (np.isfinite(band[0]) and 0.0 <= band[0] <= band[1] and band[1] > 0):
-                raise InvalidInputError("ForceSettings.preferred_normal_force must be a band (low, high), "
-                                        f"0 <= low <= high [N], or None; got {self.preferred_normal_force}")
+                raise InvalidInputError("ForceSettings.preferred_normal_force must be a band (low, high) "
+                                        "with 0 <= low <= high and high > 0 [N], or None; got "
+                                        f"{self.preferred_normal_force}")
             object.__setattr__(self, "preferred_normal_force", band)
 
     def preferred(self) -> ForceSettings | None:
