@@ -129,11 +129,23 @@ def margin(args: argparse.Namespace) -> int:
     return 0
 
 
+def _realisation_error(text: str) -> float | str:
+    """``--realisation-error``: 'measured' or a force [N]."""
+    if text == "measured":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'measured' or a force in N, got {text!r}") from None
+
+
 def robustness(args: argparse.Namespace) -> int:
     from climb_env.studies.robustness import AGENTS, robustness_study
 
     options = {name: value for name, value in (("max_force_change", args.max_force_change),
-                                               ("loaded_min_normal_force", args.loaded_min_normal_force))
+                                               ("loaded_min_normal_force", args.loaded_min_normal_force),
+                                               ("realisation_error", args.realisation_error),
+                                               ("realised_s_mu", args.realised_s_mu))
                if value is not None}
     env_options = _settings(args, replan=args.replan)
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
@@ -212,6 +224,12 @@ def main(argv: list[str] | None = None) -> int:
                           help="the safety filter's floor on every stance toe's normal force where that "
                                "is safe [N] (default: the environment's expert_min_normal_force; 0: only "
                                "the plain 2 N floor)")
+    p_robust.add_argument("--realisation-error", type=_realisation_error, default=None,
+                          help="the safety filter's realisation margin: a radius [N] or 'measured' (the "
+                               "largest realisation error of the last second); default: none")
+    p_robust.add_argument("--realised-s-mu", type=float, default=None,
+                          help="the S_mu every force within that radius of the command keeps (default: "
+                               "the filter's, 1.3)")
     p_robust.add_argument("--replan", choices=["round"], default=None,
                           help="re-plan the remaining rounds at every round boundary (the environment's "
                                "replan keyword; default: the fixed plan)")

@@ -12,13 +12,27 @@ by the nearest forces (least squares, :class:`planner.ForceProjector`) that
   commanded 2 N carries nothing once realised: a random agent's proposals projected onto the 2 N
   floor left a toe at 0 N on the angled walls, and loaded again it slid 2 cm (measured S_mu 1.00;
   1.59 with the 20 N floor),
-* and, with ``max_force_change``, stay within it of the forces the toes exert now (measured),
+* with ``max_force_change``, stay within it of the forces the toes exert now (measured),
   componentwise in each contact frame: a rate bound on what one control step asks for (dropped,
-  and reported, where it and the safe set do not meet).
+  and reported, where it and the safe set do not meet),
+* and, with ``realisation_error``, keep ``realised_s_mu`` (1.3) for every force within that radius
+  of the command (:meth:`planner.ForceProjector.project`): a margin for what the robot realises.
+  ``"measured"`` takes the radius from the execution itself, the largest distance between a
+  loaded stance toe's measured and commanded force over the last second
+  (:meth:`~climb_env.env.TwoWallClimbEnv.realisation_errors`). That distance does not grow with
+  how far a step moves the command (random proposals inside the filter, obstacle: a median of
+  2.1 N for steps moving a toe's command by under 5 N and 2.2 N for over 80 N; 99 % of steps
+  under 6 N), so the guarantee for what the robot realises is a margin around each command, not
+  a rate bound. Dropped, and reported, where it and the safe set do not meet. Off by default:
+  under randomisation with the nominal model (payload, servo gains, gap drawn) the measured
+  errors are model errors of 12 N and more, the radius reaches 40-100 N, and the margin's forces
+  then cost climbs (docs/ARCHITECTURE.md, Executed safety).
 
-What the filter guarantees is the commanded forces; the environment realises them (measured
-footholds, the legs' weight held, the body's acceleration in the load: docs/ARCHITECTURE.md,
-Executed safety), which is what makes the measured margin follow the commanded one.
+What the filter guarantees is the commanded forces, and, as far as the execution misses them by
+no more than the radius, ``realised_s_mu`` for the realised ones; the environment realises them
+(measured footholds, the legs' weight held, the body's acceleration in the load:
+docs/ARCHITECTURE.md, Executed safety), which is what makes the measured margin follow the
+commanded one.
 
 When that set is empty it applies the forces with the most margin (the least common violation of
 the bounds) and reports ``info["filter_feasible"] = False``. It never raises during an episode: if
@@ -38,6 +52,8 @@ Keys added to ``info`` at every step:
 ``filter_interventions`` how many steps of this episode it changed
 ``filter_rate_bound_met`` whether the applied forces are within the rate bound (True without one)
 ``filter_min_normal_force`` the floor the applied forces keep: the loaded one, or the lower [N]
+``filter_realisation_error`` the realisation margin's radius on this step [N] (0 without one)
+``filter_realisation_bound_met`` whether the applied forces keep it (True without one)
 ====================== =====================================================================
 
 The safe forces must also fit the action's force range, so the projection includes it as a box
@@ -50,6 +66,7 @@ entries are ignored by the environment; the filter leaves them as proposed. The 
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import time
@@ -66,6 +83,8 @@ logger = logging.getLogger(__name__)
 INTERVENTION = 0.5
 """A correction above this counts as an intervention [N] (below it: the float32 round trip of an
 action that was safe already)."""
+REALISATION_WINDOW = 1.0
+"""How far back the measured realisation error reaches [s]."""
 
 
 class SafetyFilter(gym.ActionWrapper):
@@ -82,23 +101,30 @@ class SafetyFilter(gym.ActionWrapper):
             [N] (None: the environment's ``expert_min_normal_force``, 20 N by default; where none
             are, ``min_normal_force`` holds; at or below ``min_normal_force``: that one floor).
         max_force_change: the rate bound [N per force component per control step] (None: none).
+        realisation_error: the realisation margin's radius: None (the default: none), a force [N],
+            or ``"measured"`` (the largest realisation error of the last second, read from the
+            environment at each :meth:`action`).
+        realised_s_mu: the friction safety factor every force within that radius of the command keeps
+            (>= 1; 1: the cone itself, no slip).
     """
 
     def __init__(self, env: gym.Env, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
                  min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE,
                  max_force_change: float | None = None,
-                 loaded_min_normal_force: float | None = None) -> None:
+                 loaded_min_normal_force: float | None = None,
+                 realisation_error: float | str | None = None, realised_s_mu: float = 1.3) -> None:
         super().__init__(env)
         base = env.unwrapped
         if loaded_min_normal_force is None and hasattr(base, "settings"):
             loaded_min_normal_force = base.settings.expert_min_normal_force
         for name, value, low in (("s_mu", s_mu, 1.0), ("s_tau", s_tau, 1.0),
                                  ("min_normal_force", min_normal_force, 0.0),
+                                 ("realised_s_mu", realised_s_mu, 1.0),
                                  ("loaded_min_normal_force", loaded_min_normal_force or 0.0, 0.0)):
             if not np.isfinite(value) or value < low:
                 raise InvalidValueError(f"SafetyFilter {name}", value, f"be a number >= {low}")
         for method in ("measured_stance", "action_to_forces", "forces_to_action", "action_mapping",
-                       "hexapod"):
+                       "hexapod", "realisation_errors"):
             if not hasattr(base, method):
                 raise TypeError(f"SafetyFilter needs a TwoWallClimb environment; {type(base).__name__} "
                                 f"has no '{method}'")
@@ -117,6 +143,19 @@ class SafetyFilter(gym.ActionWrapper):
         if not self.max_force_change > 0:
             raise InvalidValueError("SafetyFilter max_force_change", max_force_change,
                                     "be a positive force [N] per control step (None: no rate bound)")
+        self.measured_realisation = realisation_error == "measured"
+        if not self.measured_realisation:
+            fixed = 0.0 if realisation_error is None else realisation_error
+            if isinstance(fixed, str) or not (math.isfinite(fixed) and fixed >= 0):
+                raise InvalidValueError("SafetyFilter realisation_error", realisation_error,
+                                        "be None, a force >= 0 [N] or 'measured'")
+            self._fixed_realisation = float(fixed)
+        self.realisation_error = realisation_error
+        self.realised_s_mu = float(realised_s_mu)
+        hz = base.settings.control_hz if hasattr(base, "settings") else 30.0
+        # the largest realisation error of each of the last steps
+        window = max(1, round(REALISATION_WINDOW * hz))
+        self._realised: collections.deque[float] = collections.deque(maxlen=window)
         self.projector = ForceProjector(base.hexapod)
         self._report: dict[str, Any] = {}
         self._interventions = 0
@@ -147,12 +186,22 @@ class SafetyFilter(gym.ActionWrapper):
             stance = base.measured_stance()
             forces = np.asarray(base.action_to_forces(proposed), dtype=float)
             reference = base.measured_contact_forces() if math.isfinite(self.max_force_change) else None
+            if self.measured_realisation:  # the last step's misses (the same again if it has not moved)
+                errors = base.realisation_errors()
+                if np.isfinite(errors).any():
+                    self._realised.append(float(np.nanmax(errors)))
+            radius = self.realisation_radius
+            # the floors in turn with the realisation margin; failing that, the first safe one without
+            tried = []
             for floor in self._floors:
                 result = self.projector.project(stance, forces, self.s_mu, self.s_tau, floor,
                                                 self._max_normal, self._max_tangent, reference,
-                                                self.max_force_change)
-                if result.feasible:
+                                                self.max_force_change, radius, self.realised_s_mu)
+                tried.append((floor, result))
+                if result.feasible and result.realisation_bound_met:
                     break
+            else:
+                floor, result = next(((f, r) for f, r in tried if r.feasible), tried[-1])
             safe, applied, clipped = self._to_action(result, proposed, stance.in_stance)
         except Exception as error:  # noqa: BLE001 -- the filter must not end an episode
             reason = f"the filter passed the action through: {type(error).__name__}: {error}"
@@ -161,7 +210,8 @@ class SafetyFilter(gym.ActionWrapper):
                             "filter_s_mu": float("nan"), "filter_s_tau": float("nan"),
                             "filter_time": time.perf_counter() - start, "filter_intervened": False,
                             "filter_interventions": self._interventions, "filter_rate_bound_met": False,
-                            "filter_min_normal_force": float("nan")}
+                            "filter_min_normal_force": float("nan"), "filter_realisation_error": float("nan"),
+                            "filter_realisation_bound_met": False}
             return proposed
         reason = result.reason
         if clipped:  # only the least-violating forces of an infeasible stance can leave the box
@@ -175,8 +225,18 @@ class SafetyFilter(gym.ActionWrapper):
                         "filter_reason": reason, "filter_s_mu": result.s_mu, "filter_s_tau": result.s_tau,
                         "filter_time": time.perf_counter() - start, "filter_intervened": intervened,
                         "filter_interventions": self._interventions,
-                        "filter_rate_bound_met": result.rate_bound_met, "filter_min_normal_force": floor}
+                        "filter_rate_bound_met": result.rate_bound_met, "filter_min_normal_force": floor,
+                        "filter_realisation_error": radius,
+                        "filter_realisation_bound_met": result.realisation_bound_met}
         return safe
+
+    @property
+    def realisation_radius(self) -> float:
+        """The realisation margin's radius the last projection kept [N]: the fixed one, or the
+        largest realisation error measured over the last second (0 before the first)."""
+        if not self.measured_realisation:
+            return self._fixed_realisation
+        return max(self._realised, default=0.0)
 
     def _to_action(self, result: ProjectionResult, proposed: np.ndarray,
                    in_stance: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -196,6 +256,7 @@ class SafetyFilter(gym.ActionWrapper):
 
     def reset(self, **kwargs):
         self._interventions = 0
+        self._realised.clear()
         return self.env.reset(**kwargs)
 
     def step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:

@@ -14,6 +14,16 @@ exert now), componentwise in each contact frame: a rate bound, so that the force
 be realised within one control step. When the bound and the safe set do not meet, the bound is
 dropped (``rate_bound_met=False``): safety comes first.
 
+Optionally, too, a margin for what the robot realises: every force within ``realisation_error``
+[N] of a stance toe's commanded force keeps the cone shrunk by ``realised_s_mu``, i.e.
+
+    ||f_t|| <= (mu / realised_s_mu) f_n - realisation_error sqrt(1 + (mu / realised_s_mu)^2)
+
+(the ball of that radius around f inside that cone: a second cone, offset). The commanded force
+then holds ``realised_s_mu`` however the execution misses it within the radius. Where that and
+the rest of the safe set do not meet, the margin is dropped (``realisation_bound_met=False``),
+after the rate bound.
+
 When that set is empty, the forces with the most margin are returned instead: the ones that
 violate the cone, torque and normal-force bounds by the least common amount ``sigma`` (with a
 small pull toward the proposal), marked ``feasible=False`` with the violation and the reason.
@@ -65,6 +75,8 @@ class ProjectionResult:
         iterations: interior-point iterations (0 when the equilibrium projection was already safe).
         rate_bound_met: whether ``forces`` are within the rate bound of the reference (True when
             none was asked for).
+        realisation_bound_met: whether ``forces`` keep the realisation margin (True when none was
+            asked for).
     """
 
     feasible: bool
@@ -79,6 +91,7 @@ class ProjectionResult:
     solve_time: float
     iterations: int
     rate_bound_met: bool = True
+    realisation_bound_met: bool = True
 
 
 class ForceProjector:
@@ -89,15 +102,16 @@ class ForceProjector:
         self._projections: dict[tuple, tuple[ContactRows, ClarabelProblem]] = {}  # by (mask, box)
         self._fallbacks: dict[tuple, tuple[ContactRows, ClarabelProblem]] = {}
 
-    def _projection(self, stance: Stance, box: ForceBox, rate_bound: bool
+    def _projection(self, stance: Stance, box: ForceBox, rate_bound: bool, realisation: bool
                     ) -> tuple[ContactRows, ClarabelProblem]:
-        key = (tuple(stance.in_stance), box, rate_bound)
+        key = (tuple(stance.in_stance), box, rate_bound, realisation)
         if key not in self._projections:
             n = len(stance.legs)
             columns, _, _ = box.rows(n)
             if rate_bound:
                 columns = np.concatenate([columns, _rate_rows(np.zeros((n, 3)), 0.0)[0]])
-            rows = ContactRows(n, extra_rows=len(columns))  # the force box, then the rate bound
+            # the force box, then the rate bound; the realisation margin as second cones
+            rows = ContactRows(n, extra_rows=len(columns), offset_cones=realisation)
             pattern = rows.pattern()
             pattern[rows.extra, columns] = True
             self._projections[key] = rows, ClarabelProblem(pattern, rows.cones(), np.full(rows.nx, 2.0))
@@ -122,7 +136,8 @@ class ForceProjector:
     def project(self, stance: Stance, proposed, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
                 min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE, max_normal_force: float = math.inf,
                 max_tangent_force: float = math.inf, reference=None,
-                max_change: float = math.inf) -> ProjectionResult:
+                max_change: float = math.inf, realisation_error=0.0,
+                realised_s_mu: float = 1.0) -> ProjectionResult:
         """Nearest safe forces to ``proposed`` (6, 3) [N, world, wall on toe] at ``stance``.
 
         Args:
@@ -136,6 +151,9 @@ class ForceProjector:
             reference: the forces the toes exert now, (6, 3) [N, world, wall on toe], or None.
             max_change: the rate bound, how far each component of a stance toe's force (in its
                 contact frame) may be from the reference's [N] (``inf``: none).
+            realisation_error: the realisation margin's radius [N], one for every toe or (6,) per
+                leg (0: none): how far the realised force may miss the commanded one.
+            realised_s_mu: the safety factor every force within that radius keeps (>= 1).
         """
         if not isinstance(stance, Stance):
             raise InvalidInputError(f"project() takes a planner.Stance, got {type(stance).__name__}")
@@ -152,6 +170,13 @@ class ForceProjector:
                                     f"({min_normal_force} N): no force meets both")
         if math.isnan(max_change) or max_change <= 0:
             raise InvalidInputError(f"max_change must be a positive force [N] or inf, got {max_change}")
+        radius = np.asarray(realisation_error, dtype=float)
+        if radius.shape not in ((), (6,)) or not np.all(np.isfinite(radius)) or np.any(radius < 0):
+            raise InvalidInputError("realisation_error must be a force >= 0 [N], one or six of them (one "
+                                    f"per leg), got {realisation_error}")
+        radius = np.broadcast_to(radius, (6,))
+        if not np.isfinite(realised_s_mu) or realised_s_mu < 1:
+            raise InvalidInputError(f"realised_s_mu must be a number >= 1, got {realised_s_mu}")
         rate_bound = reference is not None and math.isfinite(max_change)
         if rate_bound:
             reference = check_forces(reference)
@@ -166,24 +191,37 @@ class ForceProjector:
         if rate_bound:
             rate = _rate_rows(mats.to_local(reference), float(max_change))
             columns, signs, bounds = (np.concatenate(pair) for pair in zip((columns, signs, bounds), rate))
-        rows, problem = self._projection(stance, box, rate_bound)
+        radius = radius[mats.legs]
+        realisation = bool(np.any(radius > 0))
+        rows, problem = self._projection(stance, box, rate_bound, realisation)
         a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
         a[rows.extra, columns] = signs
         b[rows.extra] = bounds / scale
+        if realisation:
+            realised_slope = mats.friction / realised_s_mu
+            rows.fill_offset_cones(a, b, realised_slope, radius * np.hypot(1.0, realised_slope) / scale)
         shortcut = _affine_shortcut(rows, a, b, target, slope)
         if shortcut is not None:
             return self._result(stance, mats, shortcut, proposed, True, 0.0, "", shortcut.solve_time)
         solution = problem.solve(a, b, -2.0 * target)
         if solution.solved:
             return self._result(stance, mats, solution, proposed, True, 0.0, "", solution.solve_time)
-        if rate_bound:  # the safe set beyond the rate bound: safety first, without the bound
-            result = self.project(stance, proposed, s_mu, s_tau, min_normal_force, max_normal_force,
-                                  max_tangent_force)
-            reason = (f"the rate bound ({max_change:g} N per force component from the reference) "
-                      "and the safe set do not meet; projected without it")
-            if result.reason:
-                reason = f"{reason}; {result.reason}"
-            return dataclasses.replace(result, reason=reason, rate_bound_met=False,
+        if rate_bound or realisation:  # safety first: without the rate bound, then without the margin
+            if rate_bound:
+                result = self.project(stance, proposed, s_mu, s_tau, min_normal_force, max_normal_force,
+                                      max_tangent_force, realisation_error=realisation_error,
+                                      realised_s_mu=realised_s_mu)
+                dropped = (f"the rate bound ({max_change:g} N per force component from the reference) "
+                           "and the safe set do not meet; projected without it")
+                result = dataclasses.replace(result, rate_bound_met=False)
+            else:
+                result = self.project(stance, proposed, s_mu, s_tau, min_normal_force, max_normal_force,
+                                      max_tangent_force)
+                dropped = (f"no safe forces keep S_mu >= {realised_s_mu:g} within {radius.max():g} N of "
+                           "themselves (the realisation margin); projected without it")
+                result = dataclasses.replace(result, realisation_bound_met=False)
+            reason = f"{dropped}; {result.reason}" if result.reason else dropped
+            return dataclasses.replace(result, reason=reason,
                                        solve_time=result.solve_time + solution.solve_time)
         rows, problem = self._fallback(stance, box)
         a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
@@ -244,10 +282,14 @@ def _affine_shortcut(rows: ContactRows, a: np.ndarray, b: np.ndarray, target: np
     point = target - eq.T @ np.linalg.solve(eq @ eq.T, residual)
     torques = a[rows.torque_upper, :3 * rows.n] @ point
     local = point.reshape(rows.n, 3)
+    tangential = np.hypot(local[:, 1], local[:, 2])
     safe = (np.all(np.abs(torques) <= b[rows.torque_upper])
             and np.all(-local[:, 0] <= b[rows.normal])
-            and np.all(np.hypot(local[:, 1], local[:, 2]) <= slope * local[:, 0])
+            and np.all(tangential <= slope * local[:, 0])
             and np.all(a[rows.extra, :3 * rows.n] @ point <= b[rows.extra]))  # the force box
+    if safe and len(rows.offset_cone):  # the realisation margin: s = b - A y, (c'_i f_n - d_i) first
+        offset = rows.offset_cone[0::3]
+        safe = bool(np.all(tangential <= b[offset] - a[offset, :3 * rows.n] @ point))
     if not safe:
         return None
     return Solution("Solved", point, float(np.sum((point - target) ** 2)), 0, time.perf_counter() - start)
@@ -261,7 +303,8 @@ def _projector(params: HexapodParams) -> ForceProjector:
 def project_forces(stance: Stance, proposed, hexapod: Hexapod | None = None, s_mu: float = DEFAULT_S_MU,
                    s_tau: float = 1.0, min_normal_force: float = DEFAULT_MIN_NORMAL_FORCE,
                    max_normal_force: float = math.inf, max_tangent_force: float = math.inf,
-                   reference=None, max_change: float = math.inf) -> ProjectionResult:
+                   reference=None, max_change: float = math.inf, realisation_error=0.0,
+                   realised_s_mu: float = 1.0) -> ProjectionResult:
     """Nearest safe forces to ``proposed`` (6, 3) [N]; see :meth:`ForceProjector.project`.
 
     Re-uses one :class:`ForceProjector` per robot parameter set, so repeated calls re-solve the
@@ -269,6 +312,7 @@ def project_forces(stance: Stance, proposed, hexapod: Hexapod | None = None, s_m
     """
     params = hexapod.params if hexapod is not None else HexapodParams()
     return _projector(params).project(stance, proposed, s_mu, s_tau, min_normal_force, max_normal_force,
-                                      max_tangent_force, reference, max_change)
+                                      max_tangent_force, reference, max_change, realisation_error,
+                                      realised_s_mu)
 
 

@@ -119,10 +119,12 @@ class ContactRows:
     Columns: the 3n local forces y, then ``extra_cols`` problem-specific scalars (S_tau_inv, a
     slack). Rows, in Clarabel's cone order: equilibrium (zero cone, 6), torque upper and lower
     bounds (3n each), minimum normal force (n), ``extra_rows`` problem-specific inequalities
-    (all nonnegative cone), then one 3-row second-order cone per toe ``(c_i f_n, f_t1, f_t2)``.
+    (all nonnegative cone), then one 3-row second-order cone per toe ``(c_i f_n, f_t1, f_t2)``,
+    and with ``offset_cones`` a second one per toe ``(c'_i f_n - d_i, f_t1, f_t2)``
+    (:meth:`fill_offset_cones`).
     """
 
-    def __init__(self, n: int, extra_cols: int = 0, extra_rows: int = 0) -> None:
+    def __init__(self, n: int, extra_cols: int = 0, extra_rows: int = 0, offset_cones: bool = False) -> None:
         self.n, self.nx = n, 3 * n + extra_cols
         self.equilibrium = slice(0, 6)
         self.torque_upper = slice(6, 6 + 3 * n)
@@ -131,15 +133,18 @@ class ContactRows:
         self.normal = np.arange(6 + 6 * n, 6 + 7 * n)
         self.extra = np.arange(6 + 7 * n, 6 + 7 * n + extra_rows)
         self.cone = np.arange(6 + 7 * n + extra_rows, 6 + 10 * n + extra_rows)
-        self.m = 6 + 10 * n + extra_rows
+        end = 6 + 10 * n + extra_rows
+        self.offset_cone = np.arange(end, end + (3 * n if offset_cones else 0))
+        self.m = end + len(self.offset_cone)
         self.extra_cols = np.arange(3 * n, self.nx)
         k, r, c = np.meshgrid(np.arange(n), np.arange(3), np.arange(3), indexing="ij")
         self._block_rows, self._block_cols = (3 * k + r).ravel(), (3 * k + c).ravel()
 
     def cones(self) -> list:
         nonnegative = 7 * self.n + len(self.extra)
+        n_cones = self.n + len(self.offset_cone) // 3
         return [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(nonnegative)] + [
-            clarabel.SecondOrderConeT(3) for _ in range(self.n)]
+            clarabel.SecondOrderConeT(3) for _ in range(n_cones)]
 
     def pattern(self) -> np.ndarray:
         """Structural non-zeros of the force columns, (m, nx); callers add their extra entries."""
@@ -150,6 +155,7 @@ class ContactRows:
         pattern[6 + 3 * n + self._block_rows, self._block_cols] = True
         pattern[self.normal, 3 * np.arange(n)] = True
         pattern[self.cone, np.arange(3 * n)] = True
+        pattern[self.offset_cone, np.arange(len(self.offset_cone))] = True
         return pattern
 
     def fill(self, mats: StanceMatrices, cone_slope: np.ndarray, torque_limit: float,
@@ -174,3 +180,12 @@ class ContactRows:
         scale[0::3] = cone_slope
         a[self.cone, np.arange(3 * n)] = -scale
         return a, b
+
+    def fill_offset_cones(self, a: np.ndarray, b: np.ndarray, slope: np.ndarray, offset: np.ndarray) -> None:
+        """Writes the second cones into ``a`` and ``b``: ``||(f_t1, f_t2)|| <= slope_i f_n - offset_i``
+        for each toe (``slope``, ``offset`` (n,), the offset in the force unit of :meth:`fill`)."""
+        scale = np.ones(3 * self.n)
+        scale[0::3] = slope
+        a[self.offset_cone, np.arange(3 * self.n)] = -scale
+        b[self.offset_cone] = 0.0
+        b[self.offset_cone[0::3]] = -np.asarray(offset, dtype=float)

@@ -140,3 +140,54 @@ def test_random_agent_falls_less_often_with_the_filter():
     assert bare.falls == 3
     assert filtered.falls < bare.falls
     assert filtered.mean_filter_correction > 0
+
+
+def test_realisation_errors_are_the_measured_minus_the_commanded_force_of_loaded_stance_toes(env):
+    base = env.unwrapped
+    base.reset(seed=0)
+    for _ in range(60):
+        base.step(base.expert_action())
+    errors = base.realisation_errors()
+    commanded, measured = base.controller.last_forces, base.measured_contact_forces()
+    stance = base.command.in_stance  # the mask the last step commanded with
+    loaded = stance & (np.linalg.norm(base.sim.readout().contacts.normal, axis=1) >= base.settings.slip_load)
+    assert loaded.sum() >= 3 and np.isnan(errors[~loaded]).all()
+    np.testing.assert_allclose(errors[loaded], np.linalg.norm(measured - commanded, axis=1)[loaded])
+
+
+def test_the_realisation_margin_keeps_the_realised_cone_around_each_command(env, rng):
+    """A fixed radius: every applied force within 5 N of the command keeps S_mu >= 1.3 (the ball in
+    the cone shrunk by 1.3), besides the filter's own safe set. 'measured': the radius is the largest
+    realisation error of the last second (30 steps), 0 after a reset; bad values are refused."""
+    base = env.unwrapped
+    fixed = SafetyFilter(env, realisation_error=5.0)
+    fixed.reset(seed=0)
+    safe = fixed.action(rng.uniform(-1, 1, size=18).astype(np.float32))
+    report = fixed.last_report
+    assert report["filter_feasible"] and report["filter_realisation_bound_met"], report["filter_reason"]
+    assert report["filter_realisation_error"] == 5.0
+    forces, stance = base.action_to_forces(safe), base.measured_stance()
+    check_safe(env, forces, 1.8, 1.0, 20.0)
+    legs = stance.legs
+    normal = np.einsum("ij,ij->i", forces[legs], stance.normals[legs])
+    tangential = np.linalg.norm(forces[legs] - normal[:, None] * stance.normals[legs], axis=1)
+    slope = stance.mu[legs] / 1.3
+    assert np.all(slope * normal - tangential >= 5.0 * np.hypot(1.0, slope) * (1 - 1e-3))
+
+    measured = SafetyFilter(env, realisation_error="measured")
+    measured.reset(seed=0)
+    assert measured.realisation_radius == 0.0
+    history = []
+    for _ in range(45):
+        history.append(np.nanmax(base.realisation_errors()))  # what the next action reads
+        _, _, terminated, _, info = measured.step(base.expert_action())
+        assert not terminated and info["filter_realisation_bound_met"], info["filter_reason"]
+        assert info["filter_realisation_error"] == pytest.approx(max(history[-30:]))
+    assert 0.0 < measured.realisation_radius < 20.0
+    measured.reset(seed=0)
+    assert measured.realisation_radius == 0.0
+    for bad in ("sometimes", -1.0, np.nan):
+        with pytest.raises(ValueError, match="realisation_error"):
+            SafetyFilter(env, realisation_error=bad)
+    with pytest.raises(ValueError, match="realised_s_mu"):
+        SafetyFilter(env, realised_s_mu=0.9)

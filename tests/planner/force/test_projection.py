@@ -121,3 +121,52 @@ def test_the_rate_bound_keeps_the_forces_near_the_reference_and_stays_safe(rng):
     check_safe(hexapod, stance, far.forces, 1.8, 1.0, 2.0)
     with pytest.raises(InvalidInputError, match="max_change"):
         project_forces(stance, reference, reference=reference, max_change=0.0)
+
+
+def realised_slack(stance, forces, radius, realised_s_mu):
+    """Per stance toe, (mu / S) f_n - ||f_t|| - radius sqrt(1 + (mu / S)^2): >= 0 when every force
+    within ``radius`` of the toe's keeps the cone shrunk by S (the ball inside that cone)."""
+    legs = stance.legs
+    normal = np.einsum("ij,ij->i", forces[legs], stance.normals[legs])
+    tangential = np.linalg.norm(forces[legs] - normal[:, None] * stance.normals[legs], axis=1)
+    slope = stance.mu[legs] / realised_s_mu
+    return slope * normal - tangential - radius * np.hypot(1.0, slope)
+
+
+def test_the_realisation_margin_keeps_every_force_near_the_command_in_the_realised_cone(rng):
+    """With realisation_error r and realised_s_mu S, every force within r of each stance toe's
+    projected force keeps S_mu >= S (checked on the ball's worst point, by arithmetic and by
+    safety_factors); the plain projection of the same proposals does not (so the margin is what
+    keeps it); a radius no safe forces allow is dropped and said so."""
+    hexapod = Hexapod()
+    stance = nominal_stance(hexapod)
+    plain_misses = 0
+    for _ in range(10):
+        proposed = rng.normal(scale=60.0, size=(6, 3))
+        result = project_forces(stance, proposed, realisation_error=6.0, realised_s_mu=1.3)
+        assert result.feasible and result.realisation_bound_met, result.reason
+        check_safe(hexapod, stance, result.forces, 1.8, 1.0, 2.0)
+        assert realised_slack(stance, result.forces, 6.0, 1.3).min() >= -1e-6
+        # the ball's worst point: the toe's force moved 6 N straight toward the realised cone's surface
+        worst = result.forces.copy()
+        for leg in stance.legs:
+            n = stance.normals[leg]
+            tangent = result.forces[leg] - (result.forces[leg] @ n) * n
+            t_hat = tangent / max(np.linalg.norm(tangent), 1e-12)
+            slope = stance.mu[leg] / 1.3
+            outward = (t_hat - slope * n) / np.hypot(1.0, slope)  # unit normal of the cone's surface
+            worst[leg] = result.forces[leg] + 6.0 * outward
+        mu_c = safety_factors(hexapod, stance, worst).mu_c_per_leg[stance.legs]
+        assert np.min(stance.mu[stance.legs] / mu_c) >= 1.3 * (1 - 1e-6)
+        plain = project_forces(stance, proposed)
+        plain_misses += realised_slack(stance, plain.forces, 6.0, 1.3).min() < -1e-3
+        assert result.correction >= plain.correction - 1e-9  # a subset of the safe set: never nearer
+    assert plain_misses > 0
+    huge = project_forces(stance, np.zeros((6, 3)), realisation_error=500.0)
+    assert huge.feasible and not huge.realisation_bound_met and "realisation margin" in huge.reason
+    check_safe(hexapod, stance, huge.forces, 1.8, 1.0, 2.0)
+    for bad in (-1.0, np.nan, np.ones(3)):
+        with pytest.raises(InvalidInputError, match="realisation_error"):
+            project_forces(stance, np.zeros((6, 3)), realisation_error=bad)
+    with pytest.raises(InvalidInputError, match="realised_s_mu"):
+        project_forces(stance, np.zeros((6, 3)), realisation_error=1.0, realised_s_mu=0.5)
