@@ -170,11 +170,7 @@ class ForceProjector:
                                     f"({min_normal_force} N): no force meets both")
         if math.isnan(max_change) or max_change <= 0:
             raise InvalidInputError(f"max_change must be a positive force [N] or inf, got {max_change}")
-        radius = np.asarray(realisation_error, dtype=float)
-        if radius.shape not in ((), (6,)) or not np.all(np.isfinite(radius)) or np.any(radius < 0):
-            raise InvalidInputError("realisation_error must be a force >= 0 [N], one or six of them (one "
-                                    f"per leg), got {realisation_error}")
-        radius = np.broadcast_to(radius, (6,))
+        radius = _radius(realisation_error)
         if not np.isfinite(realised_s_mu) or realised_s_mu < 1:
             raise InvalidInputError(f"realised_s_mu must be a number >= 1, got {realised_s_mu}")
         rate_bound = reference is not None and math.isfinite(max_change)
@@ -191,8 +187,12 @@ class ForceProjector:
         if rate_bound:
             rate = _rate_rows(mats.to_local(reference), float(max_change))
             columns, signs, bounds = (np.concatenate(pair) for pair in zip((columns, signs, bounds), rate))
-        radius = radius[mats.legs]
-        realisation = bool(np.any(radius > 0))
+        if isinstance(radius, float):  # one radius (the filter's case: a scalar, no array work)
+            realisation = radius > 0
+            radius = np.full(len(mats.legs), radius) if realisation else None
+        else:
+            radius = radius[mats.legs]
+            realisation = bool(np.any(radius > 0))
         rows, problem = self._projection(stance, box, rate_bound, realisation)
         a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
         a[rows.extra, columns] = signs
@@ -257,6 +257,22 @@ class ForceProjector:
         correction = float(np.linalg.norm((forces - proposed)[mats.legs]))
         return ProjectionResult(feasible, solution.status, solution.solver_status, reason, forces, correction,
                                 violation, factors.s_mu, factors.s_tau, elapsed, solution.iterations)
+
+
+def _radius(realisation_error) -> float | np.ndarray:
+    """The realisation margin's radius, validated: a float for one radius, else (6,) per leg [N]."""
+    if isinstance(realisation_error, (int, float)):
+        if math.isfinite(realisation_error) and realisation_error >= 0:
+            return float(realisation_error)
+    else:
+        try:
+            radius = np.asarray(realisation_error, dtype=float)
+        except (TypeError, ValueError):
+            radius = np.full(1, np.nan)
+        if radius.shape in ((), (6,)) and np.all(np.isfinite(radius)) and np.all(radius >= 0):
+            return float(radius) if radius.shape == () else radius
+    raise InvalidInputError("realisation_error must be a force >= 0 [N], one or six of them (one per leg), "
+                            f"got {realisation_error}")
 
 
 def _rate_rows(reference_local: np.ndarray, max_change: float
