@@ -130,13 +130,16 @@ def margin(args: argparse.Namespace) -> int:
 
 
 def _realisation_error(text: str) -> float | str:
-    """``--realisation-error``: 'measured' or a force [N]."""
-    if text == "measured":
+    """``--realisation-error``: 'measured', 'transient' or a force [N]."""
+    from climb_env.safety_filter import REALISATION_MODES
+
+    if text in REALISATION_MODES:
         return text
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'measured' or a force in N, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected 'measured', 'transient' or a force in N, "
+                                         f"got {text!r}") from None
 
 
 def robustness(args: argparse.Namespace) -> int:
@@ -225,8 +228,9 @@ def main(argv: list[str] | None = None) -> int:
                                "is safe [N] (default: the environment's expert_min_normal_force; 0: only "
                                "the plain 2 N floor)")
     p_robust.add_argument("--realisation-error", type=_realisation_error, default=None,
-                          help="the safety filter's realisation margin: a radius [N] or 'measured' (the "
-                               "largest realisation error of the last second); default: none")
+                          help="the safety filter's realisation margin: a radius [N], 'measured' (the "
+                               "largest realisation error of the last second) or 'transient' (its "
+                               "largest change from one step to the next); default: none")
     p_robust.add_argument("--realised-s-mu", type=float, default=None,
                           help="the S_mu every force within that radius of the command keeps (default: "
                                "the filter's, 1.3)")

@@ -23,10 +23,14 @@ by the nearest forces (least squares, :class:`planner.ForceProjector`) that
   how far a step moves the command (random proposals inside the filter, obstacle: a median of
   2.1 N for steps moving a toe's command by under 5 N and 2.2 N for over 80 N; 99 % of steps
   under 6 N), so the guarantee for what the robot realises is a margin around each command, not
-  a rate bound. Dropped, and reported, where it and the safe set do not meet. Off by default:
-  under randomisation with the nominal model (payload, servo gains, gap drawn) the measured
-  errors are model errors of 12 N and more, the radius reaches 40-100 N, and the margin's forces
-  then cost climbs (docs/ARCHITECTURE.md, Executed safety).
+  a rate bound. ``"transient"`` takes it from the part of that error that changes from one step to
+  the next (the largest change of a toe's error vector over the last second): under
+  randomisation with the nominal model (payload, servo gains, gap drawn) the error is mostly a
+  persistent model error of 12 N and more, "measured" makes the radius 40-100 N and its forces
+  then cost climbs, while what a step's execution adds to it stays a few newtons. The persistent
+  part is what the gap between ``s_mu`` and ``realised_s_mu`` covers. Dropped, and reported,
+  where the margin and the safe set do not meet. Off by default (docs/ARCHITECTURE.md, Executed
+  safety).
 
 What the filter guarantees is the commanded forces, and, as far as the execution misses them by
 no more than the radius, ``realised_s_mu`` for the realised ones; the environment realises them
@@ -85,6 +89,8 @@ INTERVENTION = 0.5
 action that was safe already)."""
 REALISATION_WINDOW = 1.0
 """How far back the measured realisation error reaches [s]."""
+REALISATION_MODES = ("measured", "transient")
+"""The ``realisation_error`` values that read the radius from the execution."""
 
 
 class SafetyFilter(gym.ActionWrapper):
@@ -102,8 +108,9 @@ class SafetyFilter(gym.ActionWrapper):
             are, ``min_normal_force`` holds; at or below ``min_normal_force``: that one floor).
         max_force_change: the rate bound [N per force component per control step] (None: none).
         realisation_error: the realisation margin's radius: None (the default: none), a force [N],
-            or ``"measured"`` (the largest realisation error of the last second, read from the
-            environment at each :meth:`action`).
+            ``"measured"`` (the largest realisation error of the last second, read from the
+            environment at each :meth:`action`) or ``"transient"`` (the largest step-to-step change
+            of a loaded toe's realisation error vector over the last second).
         realised_s_mu: the friction safety factor every force within that radius of the command keeps
             (>= 1; 1: the cone itself, no slip).
     """
@@ -143,12 +150,12 @@ class SafetyFilter(gym.ActionWrapper):
         if not self.max_force_change > 0:
             raise InvalidValueError("SafetyFilter max_force_change", max_force_change,
                                     "be a positive force [N] per control step (None: no rate bound)")
-        self.measured_realisation = realisation_error == "measured"
+        self.measured_realisation = realisation_error in REALISATION_MODES
         if not self.measured_realisation:
             fixed = 0.0 if realisation_error is None else realisation_error
             if isinstance(fixed, str) or not (math.isfinite(fixed) and fixed >= 0):
                 raise InvalidValueError("SafetyFilter realisation_error", realisation_error,
-                                        "be None, a force >= 0 [N] or 'measured'")
+                                        "be None, a force >= 0 [N], 'measured' or 'transient'")
             self._fixed_realisation = float(fixed)
         self.realisation_error = realisation_error
         self.realised_s_mu = float(realised_s_mu)
@@ -156,6 +163,7 @@ class SafetyFilter(gym.ActionWrapper):
         # the largest realisation error of each of the last steps
         window = max(1, round(REALISATION_WINDOW * hz))
         self._realised: collections.deque[float] = collections.deque(maxlen=window)
+        self._last_error_vectors: np.ndarray | None = None  # "transient": the previous step's
         self.projector = ForceProjector(base.hexapod)
         self._report: dict[str, Any] = {}
         self._interventions = 0
@@ -187,9 +195,7 @@ class SafetyFilter(gym.ActionWrapper):
             forces = np.asarray(base.action_to_forces(proposed), dtype=float)
             reference = base.measured_contact_forces() if math.isfinite(self.max_force_change) else None
             if self.measured_realisation:  # the last step's misses (the same again if it has not moved)
-                errors = base.realisation_errors()
-                if np.isfinite(errors).any():
-                    self._realised.append(float(np.nanmax(errors)))
+                self._read_realisation(base)
             radius = self.realisation_radius
             # the floors in turn with the realisation margin; failing that, the first safe one without
             tried = []
@@ -230,10 +236,25 @@ class SafetyFilter(gym.ActionWrapper):
                         "filter_realisation_bound_met": result.realisation_bound_met}
         return safe
 
+    def _read_realisation(self, base) -> None:
+        """Adds the last step's largest realisation error (or, "transient", its largest change since
+        the step before, over the toes loaded in both) to the window."""
+        if self.realisation_error == "measured":
+            errors = base.realisation_errors()
+        else:
+            vectors = base.realisation_error_vectors()
+            previous, self._last_error_vectors = self._last_error_vectors, vectors
+            if previous is None:
+                return
+            errors = np.linalg.norm(vectors - previous, axis=1)  # NaN unless loaded in both
+        if np.isfinite(errors).any():
+            self._realised.append(float(np.nanmax(errors)))
+
     @property
     def realisation_radius(self) -> float:
         """The realisation margin's radius the last projection kept [N]: the fixed one, or the
-        largest realisation error measured over the last second (0 before the first)."""
+        largest realisation error (or its change) measured over the last second (0 before the
+        first)."""
         if not self.measured_realisation:
             return self._fixed_realisation
         return max(self._realised, default=0.0)
@@ -257,6 +278,7 @@ class SafetyFilter(gym.ActionWrapper):
     def reset(self, **kwargs):
         self._interventions = 0
         self._realised.clear()
+        self._last_error_vectors = None
         return self.env.reset(**kwargs)
 
     def step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:

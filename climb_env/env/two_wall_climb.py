@@ -409,16 +409,22 @@ class TwoWallClimbEnv(gym.Env):
         self._require_reset()
         return self._readout.contacts.forces.copy()
 
-    def realisation_errors(self) -> np.ndarray:
-        """How far each toe's measured force is from the force the last step commanded it,
-        ``||f_measured - f_commanded||``, (6,) [N]; NaN for a toe that was not a loaded stance toe in
+    def realisation_error_vectors(self) -> np.ndarray:
+        """Each toe's measured force minus the force the last step commanded it, ``f_measured -
+        f_commanded``, world frame, (6, 3) [N]; NaN rows for a toe that was not a loaded stance toe in
         that step (not in stance, or pressing with less than ``slip_load``). The commanded forces are
         those the servos were set for (the controller's blend during unload and preload), before any
         force tracking's correction."""
         self._require_reset()
         loaded = loaded_legs(self._command.in_stance.tolist(), self._normal, self.settings.slip_load)
-        errors = np.linalg.norm(self._readout.contacts.forces - self.controller.last_forces, axis=1)
-        return np.where(loaded, errors, np.nan)
+        errors = self._readout.contacts.forces - self.controller.last_forces
+        return np.where(np.asarray(loaded)[:, None], errors, np.nan)
+
+    def realisation_errors(self) -> np.ndarray:
+        """How far each toe's measured force is from the force the last step commanded it,
+        ``||f_measured - f_commanded||``, (6,) [N]; NaN for a toe that was not a loaded stance toe
+        (:meth:`realisation_error_vectors`)."""
+        return np.linalg.norm(self.realisation_error_vectors(), axis=1)
 
     def expert_action(self) -> np.ndarray:
         """The plan's forces made safe at the measured stance, in action units, (18,) float32.

@@ -140,27 +140,30 @@ def test_the_filter_keeps_every_stance_toe_loaded_so_each_keeps_its_margin():
     """A random agent inside the filter on the angled walls (seed 7). Without the realisation
     margin: with the filter's floor at the expert's 20 N every loaded toe keeps S_mu >= 1.3; with
     the plain 2 N floor random proposals leave toes at a few newtons, which realised sit near the
-    edge of their cones (S_mu 1.16). With the realisation margin (``realisation_error="measured"``:
-    S_mu 1.3 for every force within the measured realisation error of the command) even the plain
-    floor keeps 1.3: a toe's command then has the normal force its margin needs. (With the friction
-    anchor the toes carried until 2026-12-19, a toe loaded again from a few newtons slid
+    edge of their cones (S_mu 1.16). With the realisation margin (S_mu 1.3 for every force within
+    the measured realisation error of the command, or its change from step to step) even the plain
+    floor keeps 1.3 (1.72, 1.68): a toe's command then has the normal force its margin needs. (With
+    the friction anchor the toes carried until 2026-12-19, a toe loaded again from a few newtons slid
     centimetres: angled seed 4, S_mu 1.00.)"""
     loaded = _random_climb("angled", 7)
     assert loaded.climbed and loaded.min_s_mu >= TARGET_S_MU, loaded
     plain = _random_climb("angled", 7, loaded_min_normal_force=0.0)
     assert plain.min_s_mu < TARGET_S_MU, plain
-    with_margin = _random_climb("angled", 7, realisation_error="measured", loaded_min_normal_force=0.0)
-    assert with_margin.climbed and with_margin.min_s_mu >= TARGET_S_MU, with_margin
+    for mode in ("measured", "transient"):
+        with_margin = _random_climb("angled", 7, realisation_error=mode, loaded_min_normal_force=0.0)
+        assert with_margin.climbed and with_margin.min_s_mu >= TARGET_S_MU, (mode, with_margin)
 
 
 def test_the_realisation_margin_keeps_the_realised_forces_of_a_random_agent_in_the_cone():
     """Random proposals inside the filter on the obstacle (seed 0): commanded at S_mu = 1.8, a loaded
-    toe realised 5 N off its command and kept 1.26 without the realisation margin; with it
-    (``realisation_error="measured"``) every loaded toe keeps 1.3."""
+    toe realised 5 N off its command and kept 1.26 without the realisation margin; with it, the
+    radius the measured realisation error (1.43) or its change from step to step (1.40), every
+    loaded toe keeps 1.3."""
     without = _random_climb("obstacle", 0)
     assert without.climbed and without.min_s_mu < TARGET_S_MU, without
-    with_margin = _random_climb("obstacle", 0, realisation_error="measured")
-    assert with_margin.climbed and with_margin.min_s_mu >= TARGET_S_MU, with_margin
+    for mode in ("measured", "transient"):
+        with_margin = _random_climb("obstacle", 0, realisation_error=mode)
+        assert with_margin.climbed and with_margin.min_s_mu >= TARGET_S_MU, (mode, with_margin)
 
 
 @pytest.mark.slow

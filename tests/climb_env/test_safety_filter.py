@@ -147,11 +147,12 @@ def test_realisation_errors_are_the_measured_minus_the_commanded_force_of_loaded
     base.reset(seed=0)
     for _ in range(60):
         base.step(base.expert_action())
-    errors = base.realisation_errors()
+    errors, vectors = base.realisation_errors(), base.realisation_error_vectors()
     commanded, measured = base.controller.last_forces, base.measured_contact_forces()
     stance = base.command.in_stance  # the mask the last step commanded with
     loaded = stance & (np.linalg.norm(base.sim.readout().contacts.normal, axis=1) >= base.settings.slip_load)
-    assert loaded.sum() >= 3 and np.isnan(errors[~loaded]).all()
+    assert loaded.sum() >= 3 and np.isnan(errors[~loaded]).all() and np.isnan(vectors[~loaded]).all()
+    np.testing.assert_allclose(vectors[loaded], (measured - commanded)[loaded])
     np.testing.assert_allclose(errors[loaded], np.linalg.norm(measured - commanded, axis=1)[loaded])
 
 
@@ -191,3 +192,27 @@ def test_the_realisation_margin_keeps_the_realised_cone_around_each_command(env,
             SafetyFilter(env, realisation_error=bad)
     with pytest.raises(ValueError, match="realised_s_mu"):
         SafetyFilter(env, realised_s_mu=0.9)
+
+
+def test_the_transient_realisation_margin_takes_the_change_of_each_toes_error_from_step_to_step(env):
+    """'transient': the radius is the largest change of a loaded toe's realisation error vector
+    between two steps (toes loaded in both), over the last second; smaller than the error itself
+    when part of it persists; 0 after a reset."""
+    base = env.unwrapped
+    transient = SafetyFilter(env, realisation_error="transient")
+    transient.reset(seed=0)
+    changes, errors, previous = [], [], None
+    for _ in range(45):
+        vectors = base.realisation_error_vectors()  # what the next action reads
+        if previous is not None:
+            change = np.linalg.norm(vectors - previous, axis=1)
+            if np.isfinite(change).any():
+                changes.append(np.nanmax(change))
+        previous = vectors
+        errors.append(np.nanmax(base.realisation_errors()))
+        _, _, terminated, _, info = transient.step(base.expert_action())
+        assert not terminated and info["filter_realisation_bound_met"], info["filter_reason"]
+        assert info["filter_realisation_error"] == pytest.approx(max(changes[-30:], default=0.0))
+    assert 0.0 < transient.realisation_radius < max(errors[-30:])
+    transient.reset(seed=0)
+    assert transient.realisation_radius == 0.0
