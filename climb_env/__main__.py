@@ -130,15 +130,15 @@ def margin(args: argparse.Namespace) -> int:
 
 
 def _realisation_error(text: str) -> float | str:
-    """``--realisation-error``: 'measured', 'transient' or a force [N]."""
+    """``--realisation-error``: 'none', 'measured', 'transient' or a force [N]."""
     from climb_env.safety_filter import REALISATION_MODES
 
-    if text in REALISATION_MODES:
+    if text in ("none", *REALISATION_MODES):
         return text
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'measured', 'transient' or a force in N, "
+        raise argparse.ArgumentTypeError(f"expected 'none', 'measured', 'transient' or a force in N, "
                                          f"got {text!r}") from None
 
 
@@ -150,6 +150,8 @@ def robustness(args: argparse.Namespace) -> int:
                                                ("realisation_error", args.realisation_error),
                                                ("realised_s_mu", args.realised_s_mu))
                if value is not None}
+    if options.get("realisation_error") == "none":
+        options["realisation_error"] = None
     env_options = _settings(args, replan=args.replan)
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
                              args.s_mu, backend=backend_from(args), filter_options=options,
@@ -228,9 +230,9 @@ def main(argv: list[str] | None = None) -> int:
                                "is safe [N] (default: the environment's expert_min_normal_force; 0: only "
                                "the plain 2 N floor)")
     p_robust.add_argument("--realisation-error", type=_realisation_error, default=None,
-                          help="the safety filter's realisation margin: a radius [N], 'measured' (the "
-                               "largest realisation error of the last second) or 'transient' (its "
-                               "largest change from one step to the next); default: none")
+                          help="the safety filter's realisation margin: 'none', a radius [N], 'measured' "
+                               "(the largest realisation error of the last second) or 'transient' "
+                               "(its largest change from one step to the next); default: none")
     p_robust.add_argument("--realised-s-mu", type=float, default=None,
                           help="the S_mu every force within that radius of the command keeps (default: "
                                "the filter's, 1.3)")

@@ -27,10 +27,12 @@ by the nearest forces (least squares, :class:`planner.ForceProjector`) that
   the next (the largest change of a toe's error vector over the last second): under
   randomisation with the nominal model (payload, servo gains, gap drawn) the error is mostly a
   persistent model error of 12 N and more, "measured" makes the radius 40-100 N and its forces
-  then cost climbs, while what a step's execution adds to it stays a few newtons. The persistent
+  then cost climbs, while what a step's execution adds to it stays at 9-16 N. The persistent
   part is what the gap between ``s_mu`` and ``realised_s_mu`` covers. Dropped, and reported,
-  where the margin and the safe set do not meet. Off by default (docs/ARCHITECTURE.md, Executed
-  safety).
+  where the margin and the safe set do not meet. Off by default: either radius raises the
+  squeeze, and under randomisation the softer servos and heavier payloads then let the body sink
+  (PPO trained from scratch inside the filter fell in 8 of 161 training episodes with
+  "transient", 1 of 157 without; docs/ARCHITECTURE.md, Executed safety).
 
 What the filter guarantees is the commanded forces, and, as far as the execution misses them by
 no more than the radius, ``realised_s_mu`` for the realised ones; the environment realises them

@@ -39,3 +39,26 @@ def test_robustness_takes_environment_settings_and_refuses_a_misspelt_one_before
 def test_episode_commands_pass_settings_to_the_environment_and_refuse_a_misspelt_one(command):
     with pytest.raises(TypeError, match="swing_rotation_correction"):   # the valid fields are listed
         main([command, "--scenario", "parallel", "--set", "swing_rotation=true"])
+
+
+@pytest.mark.parametrize("given, passed", [("transient", "transient"), ("measured", "measured"),
+                                           ("4.5", 4.5), ("none", None)])
+def test_robustness_passes_the_realisation_margin_to_the_filter(monkeypatch, tmp_path, given, passed):
+    import climb_env.studies.robustness as study
+
+    seen = {}
+
+    def capture(*args, filter_options, **kwargs):
+        seen.update(filter_options)
+        raise RuntimeError("captured")  # the options are what is checked, not an episode
+
+    monkeypatch.setattr(study, "robustness_study", capture)
+    with pytest.raises(RuntimeError, match="captured"):
+        main(["robustness", "--seeds", "1", "--realisation-error", given, "--out", str(tmp_path)])
+    assert seen["realisation_error"] == passed
+
+
+def test_robustness_refuses_an_unknown_realisation_margin_and_names_the_choices(capsys):
+    with pytest.raises(SystemExit):
+        main(["robustness", "--realisation-error", "sometimes"])
+    assert "'none', 'measured', 'transient' or a force in N" in capsys.readouterr().err

@@ -147,7 +147,7 @@ def test_the_filter_keeps_every_stance_toe_loaded_so_each_keeps_its_margin():
     centimetres: angled seed 4, S_mu 1.00.)"""
     loaded = _random_climb("angled", 7)
     assert loaded.climbed and loaded.min_s_mu >= TARGET_S_MU, loaded
-    plain = _random_climb("angled", 7, loaded_min_normal_force=0.0)
+    plain = _random_climb("angled", 7, loaded_min_normal_force=0.0, realisation_error=None)
     assert plain.min_s_mu < TARGET_S_MU, plain
     for mode in ("measured", "transient"):
         with_margin = _random_climb("angled", 7, realisation_error=mode, loaded_min_normal_force=0.0)
@@ -159,7 +159,7 @@ def test_the_realisation_margin_keeps_the_realised_forces_of_a_random_agent_in_t
     toe realised 5 N off its command and kept 1.26 without the realisation margin; with it, the
     radius the measured realisation error (1.43) or its change from step to step (1.40), every
     loaded toe keeps 1.3."""
-    without = _random_climb("obstacle", 0)
+    without = _random_climb("obstacle", 0, realisation_error=None)
     assert without.climbed and without.min_s_mu < TARGET_S_MU, without
     for mode in ("measured", "transient"):
         with_margin = _random_climb("obstacle", 0, realisation_error=mode)
