@@ -165,7 +165,7 @@ class SafetyFilter(gym.ActionWrapper):
         # the largest realisation error of each of the last steps
         window = max(1, round(REALISATION_WINDOW * hz))
         self._realised: collections.deque[float] = collections.deque(maxlen=window)
-        self._last_error_vectors: np.ndarray | None = None  # "transient": the previous step's
+        self._last_error_vectors: np.ndarray | None = None  # "transient": the last read error vectors
         self.projector = ForceProjector(base.hexapod)
         self._report: dict[str, Any] = {}
         self._interventions = 0
