@@ -27,12 +27,12 @@ by the nearest forces (least squares, :class:`planner.ForceProjector`) that
   the next (the largest change of a toe's error vector over the last second): under
   randomisation with the nominal model (payload, servo gains, gap drawn) the error is mostly a
   persistent model error of 12 N and more, "measured" makes the radius 40-100 N and its forces
-  then cost climbs, while what a step's execution adds to it stays at 9-16 N. The persistent
-  part is what the gap between ``s_mu`` and ``realised_s_mu`` covers. Dropped, and reported,
-  where the margin and the safe set do not meet. Off by default: either radius raises the
-  squeeze, and under randomisation the softer servos and heavier payloads then let the body sink
-  (PPO trained from scratch inside the filter fell in 8 of 161 training episodes with
-  "transient", 1 of 157 without; docs/ARCHITECTURE.md, Executed safety).
+  then cost climbs, while what a step's execution adds to it stays at 9-16 N (the comparison's
+  seed 1). The persistent part is what the gap between ``s_mu`` and ``realised_s_mu`` covers.
+  Dropped, and reported, where the margin and the safe set do not meet. Off by default: under
+  randomisation PPO trained from scratch inside the filter fell in 8 of 161 training episodes
+  with "transient" (6 of them the body sinking below its plan, not a slip), 1 of 157 without
+  (docs/ARCHITECTURE.md, Executed safety).
 
 What the filter guarantees is the commanded forces, and, as far as the execution misses them by
 no more than the radius, ``realised_s_mu`` for the realised ones; the environment realises them
@@ -75,6 +75,7 @@ from __future__ import annotations
 import collections
 import logging
 import math
+import numbers
 import time
 from typing import Any, SupportsFloat
 
@@ -133,7 +134,7 @@ class SafetyFilter(gym.ActionWrapper):
             if not np.isfinite(value) or value < low:
                 raise InvalidValueError(f"SafetyFilter {name}", value, f"be a number >= {low}")
         for method in ("measured_stance", "action_to_forces", "forces_to_action", "action_mapping",
-                       "hexapod", "realisation_errors"):
+                       "hexapod", "realisation_errors", "realisation_error_vectors"):
             if not hasattr(base, method):
                 raise TypeError(f"SafetyFilter needs a TwoWallClimb environment; {type(base).__name__} "
                                 f"has no '{method}'")
@@ -152,10 +153,11 @@ class SafetyFilter(gym.ActionWrapper):
         if not self.max_force_change > 0:
             raise InvalidValueError("SafetyFilter max_force_change", max_force_change,
                                     "be a positive force [N] per control step (None: no rate bound)")
-        self.measured_realisation = realisation_error in REALISATION_MODES
+        self.measured_realisation = (isinstance(realisation_error, str)
+                                     and realisation_error in REALISATION_MODES)
         if not self.measured_realisation:
             fixed = 0.0 if realisation_error is None else realisation_error
-            if isinstance(fixed, str) or not (math.isfinite(fixed) and fixed >= 0):
+            if not isinstance(fixed, numbers.Real) or not (math.isfinite(fixed) and fixed >= 0):
                 raise InvalidValueError("SafetyFilter realisation_error", realisation_error,
                                         "be None, a force >= 0 [N], 'measured' or 'transient'")
             self._fixed_realisation = float(fixed)

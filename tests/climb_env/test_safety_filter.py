@@ -187,7 +187,7 @@ def test_the_realisation_margin_keeps_the_realised_cone_around_each_command(env,
     assert 0.0 < measured.realisation_radius < 20.0
     measured.reset(seed=0)
     assert measured.realisation_radius == 0.0
-    for bad in ("sometimes", -1.0, np.nan):
+    for bad in ("sometimes", -1.0, np.nan, np.full(6, 2.0)):
         with pytest.raises(ValueError, match="realisation_error"):
             SafetyFilter(env, realisation_error=bad)
     with pytest.raises(ValueError, match="realised_s_mu"):
