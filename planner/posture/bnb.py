@@ -14,6 +14,7 @@ import scipy.sparse as sp
 from planner.conic import clarabel_settings, status_of
 from planner.posture.formulation import ROUND_SIZE, RPY, Formulation
 from planner.posture.hulls import region_hull
+from planner.posture.propagation import NodePropagator
 from planner.posture.result import PosturePlan, found_plan, not_found_plan, time_to_within
 from planner.posture.transitions import plane_coordinate, transition_flows
 from planner.status import Status
@@ -419,7 +420,10 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     and are only solved when taken (lazily), so children pruned by a better plan cost nothing.
     Branching splits the (round, toe) whose relaxed toe is farthest from every allowed region into
     single regions; fixing a region removes, in the toe's other rounds, the regions it cannot reach
-    within the step bounds; a subproblem reached again by fixing in another order is skipped. A
+    within the step bounds, and bound propagation (:class:`~planner.posture.propagation.NodePropagator`,
+    at the root, and at every child where clearance rows couple the toes through the body) removes
+    the regions the node's rows rule out and drops a child it proves infeasible before any solve;
+    a subproblem reached again by fixing in another order is skipped. A
     plan is found when a node's relaxed toes all lie in allowed regions (its relaxation is then
     exact). Proven: the search stops when the best open bound is within ``rel_gap`` of the plan.
 
@@ -431,7 +435,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     regions the toes are not on); it is then branched on the most spread weights.
 
     What it costs on the obstacle scenario, 8 rounds (48 binaries): 17 node solves of ~5 ms each;
-    at 12 rounds (120 binaries) 174 of ~8 ms.
+    at 12 rounds (120 binaries) 112 of ~8-10 ms (174 without the propagation).
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
     """
@@ -442,6 +446,11 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     for (j, leg), options in list(root.items()):
         if len(options) == 1 and not propagate(form, root, boxes, j, leg):
             return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start)
+    propagator = NodePropagator(form)
+    tightened = propagator.tighten(root)
+    if tightened is None:
+        return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start)
+    root, root_bounds = tightened
     best: list = [np.inf, None, None]   # cost, x, choice
     history: list[tuple[float, float]] = []
 
@@ -488,7 +497,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             record(form.cost_of(result[1]), result[1], node)
     counter = 0
     seen = {frozenset(root.items())}
-    queue = [(-np.inf, counter, root, None)]
+    queue = [(-np.inf, counter, root, None, root_bounds)]
     lower_bound = -np.inf
     timed_out = False
     pruned_by_bound = False
@@ -496,7 +505,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
         if time.perf_counter() - start > time_limit:
             timed_out = True
             break
-        bound, _, allowed, solved = heapq.heappop(queue)   # solved: (x, extra) once solved
+        bound, _, allowed, solved, node_bounds = heapq.heappop(queue)   # solved: (x, extra) once solved
         lower_bound = bound
         if bound >= best[0] - rel_gap * abs(best[0]):   # every node left is as bad: proven
             lower_bound = min(bound, best[0])
@@ -508,7 +517,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
                 continue
             node_bound, x, extra = result
             counter += 1
-            heapq.heappush(queue, (max(node_bound, bound), counter, allowed, (x, extra)))
+            heapq.heappush(queue, (max(node_bound, bound), counter, allowed, (x, extra), node_bounds))
             continue
         x, extra = solved
         worst = branch_key(x, allowed)
@@ -525,12 +534,18 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             child[worst] = frozenset([r])
             if not propagate(form, child, boxes, *worst):
                 continue
+            child_bounds = node_bounds
+            if propagator.at_children:
+                tightened = propagator.tighten(child, node_bounds)
+                if tightened is None:
+                    continue
+                child, child_bounds = tightened
             signature = frozenset(child.items())
             if signature in seen:   # the same subproblem, reached by fixing in another order
                 continue
             seen.add(signature)
             counter += 1
-            heapq.heappush(queue, (bound, counter, child, None))
+            heapq.heappush(queue, (bound, counter, child, None, child_bounds))
     if best[1] is None:
         if timed_out:
             return not_found_plan(form, Status.TIME_LIMIT, "the branch-and-bound found no plan within "
