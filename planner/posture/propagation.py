@@ -98,7 +98,7 @@ class NodePropagator:
         the other toes (the obstacle climbs of ``terrain_suite(0)`` and ``(1)``: 27-56 % fewer
         relaxations than with the root's propagation alone); without them a child's propagation
         mostly bounds the fixed toe's own path, which :func:`~planner.posture.bnb.propagate` does
-        already (no fewer relaxations on 20 of those suites' 26 other terrains that search, at
+        already (no fewer relaxations on 19 of those suites' 25 other terrains that search, at
         about a quarter of a relaxation's time per node)."""
 
     def _union_box(self, regions: frozenset) -> tuple[np.ndarray, np.ndarray]:
