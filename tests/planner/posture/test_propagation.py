@@ -1,5 +1,6 @@
-"""Facts about the branch-and-bound's bound propagation: it never cuts a plan, what it rules out no
-relaxation admits, and it proves without a solve what an interior-point solve finds infeasible."""
+"""Facts about what the branch-and-bound knows of a node before solving it: bound propagation never
+cuts a plan, what it rules out no relaxation admits, and it proves without a solve what an
+interior-point solve finds infeasible; the bound a child is queued with is below its relaxation's."""
 
 import numpy as np
 import pytest
