@@ -468,7 +468,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     regions the toes are not on); it is then branched on the most spread weights.
 
     What it costs on the obstacle scenario, 8 rounds (48 binaries): 17 node solves of ~5 ms each;
-    at 12 rounds (120 binaries) 112 of ~8-10 ms (174 without the propagation).
+    at 12 rounds (120 binaries) 103 of ~8-10 ms (174 before the propagation and the growth bound).
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
     """
