@@ -474,12 +474,12 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     """
 
     solver = NodeSolver(form)
-    boxes = {r: (reg.vertices.min(axis=0), reg.vertices.max(axis=0)) for r, reg in enumerate(form.regions)}
+    propagator = NodePropagator(form)
+    boxes = propagator.boxes
     root = {key: frozenset(options) for key, options in form.candidates.items()}
     for (j, leg), options in list(root.items()):
         if len(options) == 1 and not propagate(form, root, boxes, j, leg):
             return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start)
-    propagator = NodePropagator(form)
     tightened = propagator.tighten(root)
     if tightened is None:
         return not_found_plan(form, Status.INFEASIBLE, form.infeasible_reason(), "micp", "bnb", start)

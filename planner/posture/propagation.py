@@ -87,6 +87,7 @@ class NodePropagator:
                                columns, starts))
         self.boxes = {r: (region.vertices.min(axis=0), region.vertices.max(axis=0))
                       for r, region in enumerate(form.regions)}
+        """Each region's bounding box ``(low, high)`` (3,) each [m]."""
         self.key_columns = np.array([form.toe_index(*key) for key in self.keys])     # (K, 3)
         self.key_index = {key: k for k, key in enumerate(self.keys)}
         self.owner_key = np.array([self.key_index[(j, leg)] for (j, leg, _) in self.owner], dtype=int)
