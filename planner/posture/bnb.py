@@ -9,11 +9,11 @@ import time
 
 import clarabel
 import numpy as np
-import scipy.linalg
 import scipy.sparse as sp
 
 from planner.conic import clarabel_settings, status_of
 from planner.posture.formulation import ROUND_SIZE, RPY, Formulation
+from planner.posture.growth import ToeGrowth
 from planner.posture.hulls import region_hull
 from planner.posture.propagation import NodePropagator
 from planner.posture.result import PosturePlan, found_plan, not_found_plan, time_to_within
@@ -96,7 +96,6 @@ class NodeSolver:
         self.n_soc = len(form.socs)
         self.settings = clarabel_settings(equilibrate=False, tolerance=1e-8)
         self.solves = 0
-        self._growth: dict | None = None
         self.keys = list(form.candidates)
         self.blocks: dict[tuple, tuple] = {}   # (key, allowed) -> (eq rows (k,3), eq rhs, ineq, rhs)
         self.hulls: dict[frozenset, tuple] = {}
@@ -326,34 +325,6 @@ class NodeSolver:
         x = np.asarray(solution.x)
         return float(solution.obj_val) + self.cost[2], x[:form.n], x[form.n:]
 
-    def growth(self, key: tuple[int, int]) -> float:
-        """How fast the relaxation's cost grows as toe ``key`` moves away from a node's optimum
-        [cost / m^2]: for x the optimum of a node and y any point of a subset of it (a child),
-        ``cost(y) >= cost(x) + growth * |y_toe - x_toe|^2`` (x is optimal over a convex set that
-        holds y, so the cost's gradient at x does not decrease towards y, and the quadratic part
-        grows at least by the Schur complement of the cost's Hessian in that toe, whatever the
-        other variables do). 0 where the Hessian over the free variables is singular (the
-        transition flows charge some steps linearly on their arcs)."""
-        if self._growth is None:
-            form = self.form
-            free = np.flatnonzero(form.ub - form.lb > 1e-12)
-            hessian = self.cost[0].tocsr()[:form.n, :form.n][free][:, free].toarray()
-            self._growth = {}
-            try:
-                factor = scipy.linalg.cho_factor(hessian)
-            except np.linalg.LinAlgError:
-                factor = None
-            if factor is not None:
-                inverse = scipy.linalg.cho_solve(factor, np.eye(len(free)))
-                position = np.full(form.n, -1)
-                position[free] = np.arange(len(free))
-                for k in self.keys:
-                    columns = position[form.toe_index(*k)]
-                    columns = columns[columns >= 0]
-                    block = inverse[np.ix_(columns, columns)]
-                    self._growth[k] = 1.0 / float(np.linalg.eigvalsh(block).max()) if len(columns) else 0.0
-        return self._growth.get(key, 0.0)
-
     def spread_key(self, extra: np.ndarray, allowed: dict) -> tuple[int, int] | None:
         """The (round, toe) whose flow weights are spread the most over its allowed regions (the
         smallest largest weight), or None where every weight is 0 or 1."""
@@ -455,7 +426,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     the regions the node's rows rule out and drops a child it proves infeasible before any solve;
     a subproblem reached again by fixing in another order is skipped. A child is queued with its
     parent's relaxation value plus the cost's growth over its toe's least move onto its region
-    (:meth:`NodeSolver.growth`): best-first never solves a child that this bound already puts
+    (:class:`~planner.posture.growth.ToeGrowth`): best-first never solves a child that this bound already puts
     above the plan. A
     plan is found when a node's relaxed toes all lie in allowed regions (its relaxation is then
     exact). Proven: the search stops when the best open bound is within ``rel_gap`` of the plan.
@@ -474,6 +445,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     """
 
     solver = NodeSolver(form)
+    growth = ToeGrowth(form, solver.cost[0])
     propagator = NodePropagator(form)
     boxes = propagator.boxes
     root = {key: frozenset(options) for key, options in form.candidates.items()}
@@ -563,15 +535,11 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             worst = solver.spread_key(extra, allowed) if cost - bound > rel_gap * abs(cost) else None
             if worst is None:
                 continue
-        growth = solver.growth(worst)
         toe = x[form.toe_index(*worst)]
         for r in sorted(allowed[worst]):
-            # the child's toe on region r, at least this far from the node's relaxed toe: its
-            # relaxation costs at least the node's plus the growth over that distance (0.99: a
-            # margin for the node's solve tolerance)
-            rows, rhs = form.region_rows[r]
-            distance = max(float(np.max(rows @ toe - rhs)), 0.0)
-            child_bound = max(bound, node_value + 0.99 * growth * distance**2)
+            # the child's relaxation costs at least the node's plus the least growth of its toe's
+            # move onto region r (0.99: a margin for the node's solve tolerance)
+            child_bound = max(bound, node_value + 0.99 * growth.least_growth(worst, toe, r))
             child = dict(allowed)
             child[worst] = frozenset([r])
             if not propagate(form, child, boxes, *worst):

@@ -1,6 +1,6 @@
 """Facts about what the branch-and-bound knows of a node before solving it: bound propagation never
 cuts a plan, what it rules out no relaxation admits, and it proves without a solve what an
-interior-point solve finds infeasible; the bound a child is queued with is below its relaxation's."""
+interior-point solve finds infeasible."""
 
 import numpy as np
 import pytest
@@ -82,29 +82,3 @@ def test_nodes_propagation_proves_infeasible_are_infeasible_relaxations():
             proven += by_propagation
             infeasible += by_solve
     assert infeasible > 0 and proven >= infeasible / 2
-
-
-def test_a_child_costs_at_least_its_parent_plus_the_growth_over_its_toe_move():
-    """The bound a child is queued with before its solve: its relaxation costs at least the
-    parent's plus growth x (its toe's move)^2, for every region of the toes branched on at the
-    obstacle's root; the transition flows (the steps) make the Hessian singular: no growth."""
-    terrain, rounds = CASES["obstacle-3"]
-    form = PosturePlanner().formulation(terrain, rounds)
-    solver = NodeSolver(form)
-    root = _root(form)
-    parent, x, _ = solver.solve(root)
-    checked = 0
-    for key in [key for key in form.candidates if len(root[key]) > 1][::7]:
-        growth = solver.growth(key)
-        assert growth > 0.0, key
-        for r in root[key]:
-            child = solver.solve({**root, key: frozenset([r])})
-            if child is None:
-                continue
-            bound, y, _ = child
-            moved = np.linalg.norm(y[form.toe_index(*key)] - x[form.toe_index(*key)])
-            assert bound >= parent + growth * moved**2 - 1e-7 * abs(parent), (key, r)
-            checked += moved > 1e-3
-    assert checked >= 3
-    steps = PosturePlanner().formulation(*CASES["steps-5"])
-    assert NodeSolver(steps).growth(next(iter(steps.candidates))) == 0.0
