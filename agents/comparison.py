@@ -57,13 +57,18 @@ class Budget:
 @dataclass(frozen=True)
 class Row:
     """One row: an agent kind (``planner``, ``bc``, ``dagger``, ``ppo``, ``sac``), the action mode it
-    acts in, whether it trains and is evaluated inside the filter, and what the planner knows."""
+    acts in, whether it trains and is evaluated inside the filter, what the planner (and the
+    environment's servo model) knows, and, for ``bc`` and ``dagger``, what the expert that labels
+    their data knows (``teacher``: None, the environment's ``expert_knowledge``; ``"privileged"``,
+    a privileged teacher: the drawn friction and payload in the labels, while the learner, trained
+    and evaluated in the nominal environment, sees only its observations)."""
 
     name: str
     kind: str
     action_mode: str = "forces"
     safety_filter: bool = False
     expert_knowledge: str = "nominal"
+    teacher: str | None = None
 
 
 RANDOMIZED_ROWS = (
@@ -91,11 +96,27 @@ class Preset:
         return dataclasses.replace(self, **changes)
 
 
+TEACHER_ROWS = (
+    Row("planner (nominal)", "planner"),
+    Row("planner (privileged, upper bound)", "planner", expert_knowledge="privileged"),
+    Row("bc (privileged teacher)", "bc", teacher="privileged"),
+    Row("dagger", "dagger"),
+    Row("dagger (privileged teacher)", "dagger", teacher="privileged"),
+)
+
 PRESETS = {
     "randomized": Preset(EnvConfig(scenario="steps", randomize=True, rounds=2)),
+    "privileged-teacher": Preset(EnvConfig(scenario="angled", randomize=True), Budget(episodes=40),
+                                 TEACHER_ROWS),
 }
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
-randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm)."""
+randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
+issue 13. ``"privileged-teacher"`` is the whole climb of the angled walls under the same
+randomisation, where the nominal planner slips on a fifth of the draws (every one a heavy payload
+on servos softer than modelled): the planners, and BC and DAgger taught by the privileged expert
+(the learners see only their observations, which carry the measured contact forces) against
+DAgger taught by the nominal one; 40 episodes per row, so that intervals of rates near 80 % and
+100 % can part."""
 
 
 def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool, demos: dict):
@@ -107,16 +128,18 @@ def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool,
     if row.kind in ("bc", "dagger"):
         env = make_env(env_config)
         try:
-            if env_config not in demos:
-                demos[env_config] = record(env, budget.demo_episodes, seed=seed + 1000, noise=0.01,
-                                           progress=progress)
+            key = (env_config, row.teacher)
+            if key not in demos:
+                demos[key] = record(env, budget.demo_episodes, seed=seed + 1000, noise=0.01,
+                                    progress=progress, knowledge=row.teacher)
             bc = BCConfig(epochs=budget.bc_epochs, seed=seed)
             if row.kind == "bc":
-                model, _ = train_bc(env, demos[env_config], bc, progress=progress)
+                model, _ = train_bc(env, demos[key], bc, progress=progress)
             else:
                 config = DAggerConfig(iterations=budget.dagger_iterations,
-                                      episodes_per_iteration=budget.dagger_episodes, bc=bc)
-                model, _ = train_dagger(env, demos[env_config], config, seed=seed, progress=progress)
+                                      episodes_per_iteration=budget.dagger_episodes, bc=bc,
+                                      teacher=row.teacher)
+                model, _ = train_dagger(env, demos[key], config, seed=seed, progress=progress)
         finally:
             env.close()
         agent = ModelAgent(model, row.name)

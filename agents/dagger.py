@@ -28,6 +28,10 @@ class DAggerConfig:
         beta: probability that the expert acts in the first round.
         beta_decay: ``beta`` is multiplied by it every round.
         bc: the supervised fit of each round.
+        teacher: what the expert that labels the learner's states knows of a randomised episode
+            (:func:`~agents.demonstrations.record`'s ``knowledge``; None: the environment's
+            ``expert_knowledge``; ``"privileged"``: a privileged teacher, the drawn friction and
+            payload, while the learner acts on observations alone).
     """
 
     iterations: int = 3
@@ -35,6 +39,7 @@ class DAggerConfig:
     beta: float = 0.5
     beta_decay: float = 0.5
     bc: BCConfig = field(default_factory=BCConfig)
+    teacher: str | None = None
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or self.episodes_per_iteration < 1:
@@ -61,7 +66,8 @@ def train_dagger(env: gym.Env, demonstrations: Demonstrations, config: DAggerCon
 
         first_seed = seed + 10_000 + iteration * config.episodes_per_iteration
         new = record(env, config.episodes_per_iteration, first_seed,
-                     actor=actor, beta=beta, rng=rng, progress=progress, scenario=demonstrations.scenario)
+                     actor=actor, beta=beta, rng=rng, progress=progress, scenario=demonstrations.scenario,
+                     knowledge=config.teacher)
         data = data + new
         fit_policy(model, data, config.bc, progress=progress)
         beta *= config.beta_decay

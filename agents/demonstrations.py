@@ -17,6 +17,8 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
+from climb_env import KNOWLEDGE
+
 
 @dataclass(frozen=True, eq=False)
 class Demonstrations:
@@ -90,7 +92,7 @@ class Demonstrations:
 
 def record(env: gym.Env, episodes: int, seed: int, actor: Callable[[np.ndarray], np.ndarray] | None = None,
            beta: float = 1.0, noise: float = 0.0, rng: np.random.Generator | None = None,
-           progress: bool = False, scenario: str = "") -> Demonstrations:
+           progress: bool = False, scenario: str = "", knowledge: str | None = None) -> Demonstrations:
     """Run ``episodes`` episodes (reset seeds ``seed, seed + 1, ...``) and label every state with the expert.
 
     Args:
@@ -100,11 +102,18 @@ def record(env: gym.Env, episodes: int, seed: int, actor: Callable[[np.ndarray],
         noise: standard deviation of Gaussian noise added to the executed action (action units);
             the recorded label stays the clean expert action.
         rng: the generator for mixing and noise (default: seeded from ``seed``).
+        knowledge: what the labelling expert knows of a randomised episode
+            (``env.unwrapped.expert_action(knowledge)``; None: the environment's
+            ``expert_knowledge``). ``"privileged"`` in a nominal environment is a privileged
+            teacher: its labels use the drawn friction and payload, which the learner, acting on
+            observations alone, never sees.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not 0.0 <= beta <= 1.0:
         raise ValueError(f"beta must be in [0, 1], got {beta}")
+    if knowledge not in (None, *KNOWLEDGE):
+        raise ValueError(f"knowledge must be None or one of {KNOWLEDGE}, got {knowledge!r}")
     rng = rng if rng is not None else np.random.default_rng(seed)
     expert = env.unwrapped.expert_action
     low, high = env.action_space.low, env.action_space.high
@@ -113,7 +122,7 @@ def record(env: gym.Env, episodes: int, seed: int, actor: Callable[[np.ndarray],
         obs, _ = env.reset(seed=seed + episode)
         done, first, info = False, True, {}
         while not done:
-            label = np.asarray(expert(), dtype=np.float32)
+            label = np.asarray(expert(knowledge), dtype=np.float32)
             observations.append(np.asarray(obs, dtype=np.float32))
             actions.append(label)
             starts.append(first)

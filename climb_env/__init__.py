@@ -26,6 +26,7 @@ if "TwoWallClimb-v0" not in registry:
              max_episode_steps=MAX_EPISODE_STEPS)
 
 from climb_env.env import (  # noqa: E402  (after registration, as gymnasium's own packages do)
+    KNOWLEDGE,
     OBS_SIZE,
     REWARD_TERMS,
     ActionMapping,
@@ -40,7 +41,8 @@ from climb_env.safety_filter import SafetyFilter  # noqa: E402
 from climb_env.sim import ClimbSim  # noqa: E402
 
 __all__ = [
-    "MAX_EPISODE_STEPS", "OBS_SIZE", "REWARD_TERMS", "ActionMapping", "ClimbSim", "Command", "EnvSettings",
-    "GaitController", "GaitTiming", "InvalidActionError", "InvalidValueError", "Randomization",
-    "SafetyFilter", "TwoWallClimbEnv", "executed_plan", "make_plan", "make_plans", "shipped_plan",
+    "KNOWLEDGE", "MAX_EPISODE_STEPS", "OBS_SIZE", "REWARD_TERMS", "ActionMapping", "ClimbSim", "Command",
+    "EnvSettings", "GaitController", "GaitTiming", "InvalidActionError", "InvalidValueError",
+    "Randomization", "SafetyFilter", "TwoWallClimbEnv", "executed_plan", "make_plan", "make_plans",
+    "shipped_plan",
 ]

@@ -15,13 +15,13 @@ from climb_env.env.rewards import (
     torque_excess,
     torque_term,
 )
-from climb_env.env.settings import EnvSettings, Randomization
+from climb_env.env.settings import KNOWLEDGE, EnvSettings, Randomization
 from climb_env.env.slip import SlipTracker
 from climb_env.env.two_wall_climb import OBS_SIZE, REWARD_TERMS, TwoWallClimbEnv
 
 __all__ = [
-    "ACTION_SIZE", "OBS_SIZE", "REWARD_TERMS", "ActionMapping", "ComPath", "EnvSettings", "Randomization",
-    "SlipTracker", "TwoWallClimbEnv", "effort_term", "loaded_legs", "measured_safety_factors",
-    "progress_term", "slip_term", "step_cost", "termination_reason", "tilt_angle", "torque_excess",
-    "torque_term",
+    "ACTION_SIZE", "KNOWLEDGE", "OBS_SIZE", "REWARD_TERMS", "ActionMapping", "ComPath", "EnvSettings",
+    "Randomization", "SlipTracker", "TwoWallClimbEnv", "effort_term", "loaded_legs",
+    "measured_safety_factors", "progress_term", "slip_term", "step_cost", "termination_reason",
+    "tilt_angle", "torque_excess", "torque_term",
 ]

@@ -66,7 +66,7 @@ from climb_env.env.rewards import (
     torque_excess,
     torque_term,
 )
-from climb_env.env.settings import EnvSettings
+from climb_env.env.settings import KNOWLEDGE, EnvSettings
 from climb_env.env.slip import SlipTracker
 from climb_env.errors import InvalidValueError
 from climb_env.gait import (
@@ -185,6 +185,7 @@ class TwoWallClimbEnv(gym.Env):
         self._mu = np.full(N_LEGS, 1.0)      # the walls' friction at the toes
         self._payload = plan.payload         # carried by the body [kg]
         self._known_mu, self._known_payload = self._mu, self._payload  # what the expert and filter use
+        self._nominal_mu, self._nominal_payload = self._mu, self._payload  # the made walls' and the plan's
         self._drawn: dict[str, float | None] = {}
         self._readout: Readout | None = None  # the simulator after the last step
         self._normal = [0.0] * N_LEGS        # |normal force| per toe [N], plain floats
@@ -257,18 +258,17 @@ class TwoWallClimbEnv(gym.Env):
         start_regions = self.plan.instant_regions[0]
         self._mu = np.array([terrain.region(name).mu for name in start_regions])
         self._payload = self.plan.payload if payload is None else payload
-        if self.settings.expert_knowledge == "privileged":
-            self._known_mu, self._known_payload = self._mu, self._payload
-        else:  # the walls and payload the environment was made with, not what this reset drew
-            self._known_mu = np.array([self.terrain.region(name).mu for name in start_regions])
-            self._known_payload = self.plan.payload
+        # the walls and payload the environment was made with, not what this reset drew
+        self._nominal_mu = np.array([self.terrain.region(name).mu for name in start_regions])
+        self._nominal_payload = self.plan.payload
+        self._known_mu, self._known_payload = self._friction_and_payload(self.settings.expert_knowledge)
         params = self.plan.params
         self.sim.set_body_mass(params.body_mass + self._payload)
         nominal_kp = np.tile(np.asarray(params.joint_stiffness, dtype=float), (N_LEGS, 1))
         self.sim.set_gains(kp=nominal_kp * (1.0 if scale is None else scale), kd=params.joint_damping)
         self.controller = self._controller(widen)
         self.current_plan, self.replans, self._walls = self.plan, [], self.terrain
-        self._expert_cache = (-1, None)
+        self._expert_cache = (-1, None, None)
         try:
             q0 = self.controller.joint_angles(0)  # IK of the executed toes
         except UnreachableError as err:
@@ -387,21 +387,33 @@ class TwoWallClimbEnv(gym.Env):
         """
         return self.controller.command(min(self._step, self.controller.n_steps - 1))
 
-    def measured_stance(self) -> Stance:
+    def _friction_and_payload(self, knowledge: str | None) -> tuple[np.ndarray, float]:
+        """The walls' friction at the toes (6,) and the payload [kg] as ``knowledge`` knows them
+        (None: the environment's ``expert_knowledge``)."""
+        if knowledge is None:
+            return self._known_mu, self._known_payload
+        if knowledge not in KNOWLEDGE:
+            raise InvalidValueError("knowledge", knowledge, f"be one of {KNOWLEDGE} or None")
+        if knowledge == "privileged":
+            return self._mu, self._payload
+        return self._nominal_mu, self._nominal_payload
+
+    def measured_stance(self, knowledge: str | None = None) -> Stance:
         """The stance as measured now: toes, body pose and joint angles from the simulator, with
         the stance mask and footholds' normals the next action is applied with, the walls' friction
-        and the payload as ``expert_knowledge`` knows them (``"nominal"``: the walls the environment
-        was made with and the plan's payload, whatever a randomised reset drew; ``"privileged"``:
-        the drawn ones) and, with ``acceleration_feedforward``, the planned body's acceleration
-        (its inertial load ``m a`` joins gravity's)."""
+        and the payload as ``knowledge`` knows them (None: the environment's ``expert_knowledge``;
+        ``"nominal"``: the walls the environment was made with and the plan's payload, whatever a
+        randomised reset drew; ``"privileged"``: the drawn ones) and, with
+        ``acceleration_feedforward``, the planned body's acceleration (its inertial load ``m a``
+        joins gravity's)."""
         self._require_reset()
         reading, upcoming = self._readout, self._upcoming()
         body = reading.body
         acceleration = (self.controller.planned_acceleration(upcoming.step)
                         if self.settings.acceleration_feedforward else None)
+        mu, payload = self._friction_and_payload(knowledge)
         return Stance(reading.toe_positions, upcoming.normals, reading.joint_angles, upcoming.in_stance,
-                      self._known_mu, body.position, body.rotation_body_to_world, self._known_payload,
-                      acceleration)
+                      mu, body.position, body.rotation_body_to_world, payload, acceleration)
 
     def measured_contact_forces(self) -> np.ndarray:
         """The forces the walls exert on the toes now, world frame, (6, 3) [N] (the simulator's
@@ -426,8 +438,14 @@ class TwoWallClimbEnv(gym.Env):
         (:meth:`realisation_error_vectors`)."""
         return np.linalg.norm(self.realisation_error_vectors(), axis=1)
 
-    def expert_action(self) -> np.ndarray:
+    def expert_action(self, knowledge: str | None = None) -> np.ndarray:
         """The plan's forces made safe at the measured stance, in action units, (18,) float32.
+
+        ``knowledge``: what the expert knows of a randomised episode's friction and payload (None:
+        the environment's ``expert_knowledge``). ``"privileged"`` in an environment whose own is
+        ``"nominal"`` is a privileged teacher's label: the drawn friction and payload in the
+        forces, the set-points still through the servo gains the environment knows, as for any
+        agent's action.
 
         With ``expert_tracks_plan`` (the default) the forces of the plan's upcoming instant,
         projected onto the safe set at the measured stance (the nearest forces that balance the
@@ -447,22 +465,24 @@ class TwoWallClimbEnv(gym.Env):
         are safe (or the state is not a valid stance), the plan's forces of the current instant.
         """
         self._require_reset()
-        return self.forces_to_action(self.expert_world_forces())
+        return self.forces_to_action(self.expert_world_forces(knowledge))
 
-    def expert_world_forces(self) -> np.ndarray:
+    def expert_world_forces(self, knowledge: str | None = None) -> np.ndarray:
         """The forces of :meth:`expert_action` before the action mapping, (6, 3) [N, world
-        frame], solved once per step."""
-        step, forces = self._expert_cache
-        if step == self._step:
+        frame], solved once per step and knowledge."""
+        self._friction_and_payload(knowledge)   # checks it
+        knowledge = knowledge or self.settings.expert_knowledge
+        step, cached, forces = self._expert_cache
+        if step == self._step and cached == knowledge:
             return forces
         try:
-            forces = self._expert_forces(self.measured_stance(), self.controller.last_forces,
+            forces = self._expert_forces(self.measured_stance(knowledge), self.controller.last_forces,
                                          self._upcoming().instant)
         except ValueError:  # a non-finite measurement: the episode is ending anyway
             forces = None
         if forces is None:
             forces = self.controller.plan.forces[self._upcoming().instant]
-        self._expert_cache = (self._step, forces)
+        self._expert_cache = (self._step, knowledge, forces)
         return forces
 
     def _expert_forces(self, stance: Stance, reference: np.ndarray | None = None,
@@ -554,7 +574,7 @@ class TwoWallClimbEnv(gym.Env):
             self.controller, self.current_plan = controller, result.plan
             if self.settings.action_mode == "internal":
                 self._internal = InternalForces(controller.plan)
-            self._expert_cache = (-1, None)
+            self._expert_cache = (-1, None, None)
             record["switched"] = True
         else:
             record["reason"] = f"the current plan is kept: {result.reason}"

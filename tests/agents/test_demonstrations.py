@@ -46,3 +46,22 @@ def test_recorded_labels_are_the_experts_action_at_each_state(short):
         assert terminated or truncated
     finally:
         env.close()
+
+
+def test_a_privileged_teacher_labels_with_the_drawn_payload(short):
+    """In a randomised environment whose expert knows only the nominal walls, the privileged
+    teacher's labels are the expert's actions for the drawn friction and payload (here heavier:
+    larger vertical forces), the learner's observations the same states; a knowledge the
+    environment has no expert for is rejected before any episode runs."""
+    config = short.replace(max_episode_steps=5, randomize=True)
+    env = make_env(config)
+    try:
+        taught = record(env, episodes=1, seed=3, knowledge="privileged")
+        own = record(env, episodes=1, seed=3)
+        assert env.unwrapped.drawn["payload"] > 0.5
+        with pytest.raises(ValueError, match="knowledge"):
+            record(env, episodes=1, seed=3, knowledge="oracle")
+    finally:
+        env.close()
+    np.testing.assert_array_equal(taught.observations[0], own.observations[0])
+    assert not np.allclose(taught.actions[0], own.actions[0])

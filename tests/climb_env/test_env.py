@@ -270,6 +270,31 @@ def test_the_expert_knows_the_drawn_walls_payload_and_servos_only_when_privilege
     env.close()
 
 
+def test_a_privileged_teachers_forces_carry_the_drawn_payload_in_a_nominal_environment():
+    """``expert_action(knowledge="privileged")`` in an environment whose expert knows only the
+    nominal walls: its forces balance the drawn payload's weight as well (the load of the stance is
+    ``(m + payload) (g + a)``, the same acceleration in both), the environment's own expert's do
+    not, and the servo model stays the nominal one."""
+    env = TwoWallClimbEnv("parallel", randomize={"mu": (0.9, 0.9), "payload": (2.5, 2.5),
+                                                 "stiffness_scale": (0.85, 0.85)})
+    env.reset(seed=0)
+    assert env.measured_stance("privileged").payload == 2.5
+    assert env.measured_stance().payload == env.measured_stance("nominal").payload == 0.0
+    own, taught = env.expert_world_forces(), env.expert_world_forces("privileged")
+    # solved again (another knowledge came between): the same forces to the solver's accuracy
+    np.testing.assert_allclose(env.expert_world_forces("nominal"), own, atol=1e-6)
+    np.testing.assert_array_equal(env.expert_action(), env.forces_to_action(env.expert_world_forces()))
+    np.testing.assert_allclose(env.expert_action("privileged"), env.forces_to_action(taught), atol=1e-6)
+    stance = env.measured_stance()
+    vertical = 1.0 if stance.acceleration is None else 1.0 + stance.acceleration[2] / env.hexapod.params.gravity
+    extra = taught[:, 2].sum() - own[:, 2].sum()
+    assert extra == pytest.approx(2.5 * env.hexapod.params.gravity * vertical, rel=1e-6)
+    np.testing.assert_allclose(env.controller.joint_stiffness, env.plan.params.joint_stiffness)
+    with pytest.raises(InvalidValueError, match="knowledge"):
+        env.expert_action("oracle")
+    env.close()
+
+
 def test_the_body_carries_the_payload_its_plan_was_made_for():
     entry = next(e for e in terrain_suite() if e.family == "payload")
     plan = plan_climb(entry.terrain, entry.rounds, posture=PostureSettings(solver="bnb"),
