@@ -99,9 +99,9 @@ class Preset:
 TEACHER_ROWS = (
     Row("planner (nominal)", "planner"),
     Row("planner (privileged, upper bound)", "planner", expert_knowledge="privileged"),
-    Row("bc (privileged teacher)", "bc", teacher="privileged"),
     Row("dagger", "dagger"),
     Row("dagger (privileged teacher)", "dagger", teacher="privileged"),
+    Row("dagger residual (privileged teacher)", "dagger", "residual", teacher="privileged"),
 )
 
 PRESETS = {
@@ -113,10 +113,11 @@ PRESETS = {
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
 issue 13. ``"privileged-teacher"`` is the whole climb of the angled walls under the same
 randomisation, where the nominal planner slips on a fifth of the draws (every one a heavy payload
-on servos softer than modelled): the planners, and BC and DAgger taught by the privileged expert
-(the learners see only their observations, which carry the measured contact forces) against
-DAgger taught by the nominal one; 40 episodes per row, so that intervals of rates near 80 % and
-100 % can part."""
+on servos softer than modelled): the planners, and DAgger taught by the privileged expert (the
+learners see only their observations, which carry the measured contact forces), in the forces
+mode and in the residual mode (the privileged expert's forces less the nominal expert's: the
+correction the drawn friction and payload ask for), against DAgger taught by the nominal one; 40
+episodes per row, so that intervals of rates near 80 % and 100 % can part."""
 
 
 def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool, demos: dict):

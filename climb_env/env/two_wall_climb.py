@@ -268,7 +268,7 @@ class TwoWallClimbEnv(gym.Env):
         self.sim.set_gains(kp=nominal_kp * (1.0 if scale is None else scale), kd=params.joint_damping)
         self.controller = self._controller(widen)
         self.current_plan, self.replans, self._walls = self.plan, [], self.terrain
-        self._expert_cache = (-1, None, None)
+        self._expert_cache = {}   # per knowledge: (step, forces), the expert solved once per step
         try:
             q0 = self.controller.joint_angles(0)  # IK of the executed toes
         except UnreachableError as err:
@@ -472,8 +472,8 @@ class TwoWallClimbEnv(gym.Env):
         frame], solved once per step and knowledge."""
         self._friction_and_payload(knowledge)   # checks it
         knowledge = knowledge or self.settings.expert_knowledge
-        step, cached, forces = self._expert_cache
-        if step == self._step and cached == knowledge:
+        step, forces = self._expert_cache.get(knowledge, (-1, None))
+        if step == self._step:
             return forces
         try:
             forces = self._expert_forces(self.measured_stance(knowledge), self.controller.last_forces,
@@ -482,7 +482,7 @@ class TwoWallClimbEnv(gym.Env):
             forces = None
         if forces is None:
             forces = self.controller.plan.forces[self._upcoming().instant]
-        self._expert_cache = (self._step, knowledge, forces)
+        self._expert_cache[knowledge] = (self._step, forces)
         return forces
 
     def _expert_forces(self, stance: Stance, reference: np.ndarray | None = None,
@@ -574,7 +574,7 @@ class TwoWallClimbEnv(gym.Env):
             self.controller, self.current_plan = controller, result.plan
             if self.settings.action_mode == "internal":
                 self._internal = InternalForces(controller.plan)
-            self._expert_cache = (-1, None, None)
+            self._expert_cache = {}
             record["switched"] = True
         else:
             record["reason"] = f"the current plan is kept: {result.reason}"

@@ -281,10 +281,9 @@ def test_a_privileged_teachers_forces_carry_the_drawn_payload_in_a_nominal_envir
     assert env.measured_stance("privileged").payload == 2.5
     assert env.measured_stance().payload == env.measured_stance("nominal").payload == 0.0
     own, taught = env.expert_world_forces(), env.expert_world_forces("privileged")
-    # solved again (another knowledge came between): the same forces to the solver's accuracy
-    np.testing.assert_allclose(env.expert_world_forces("nominal"), own, atol=1e-6)
-    np.testing.assert_array_equal(env.expert_action(), env.forces_to_action(env.expert_world_forces()))
-    np.testing.assert_allclose(env.expert_action("privileged"), env.forces_to_action(taught), atol=1e-6)
+    np.testing.assert_array_equal(env.expert_world_forces("nominal"), own)   # one solve per step each
+    np.testing.assert_array_equal(env.expert_action(), env.forces_to_action(own))
+    np.testing.assert_array_equal(env.expert_action("privileged"), env.forces_to_action(taught))
     stance = env.measured_stance()
     vertical = 1.0 if stance.acceleration is None else 1.0 + stance.acceleration[2] / env.hexapod.params.gravity
     extra = taught[:, 2].sum() - own[:, 2].sum()
