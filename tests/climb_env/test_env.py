@@ -284,10 +284,9 @@ def test_a_privileged_teachers_forces_carry_the_drawn_payload_in_a_nominal_envir
     np.testing.assert_array_equal(env.expert_world_forces("nominal"), own)   # one solve per step each
     np.testing.assert_array_equal(env.expert_action(), env.forces_to_action(own))
     np.testing.assert_array_equal(env.expert_action("privileged"), env.forces_to_action(taught))
-    stance = env.measured_stance()
-    vertical = 1.0 if stance.acceleration is None else 1.0 + stance.acceleration[2] / env.hexapod.params.gravity
-    extra = taught[:, 2].sum() - own[:, 2].sum()
-    assert extra == pytest.approx(2.5 * env.hexapod.params.gravity * vertical, rel=1e-6)
+    stance, g = env.measured_stance(), env.hexapod.params.gravity
+    vertical = g if stance.acceleration is None else g + stance.acceleration[2]
+    assert taught[:, 2].sum() - own[:, 2].sum() == pytest.approx(2.5 * vertical, rel=1e-6)
     np.testing.assert_allclose(env.controller.joint_stiffness, env.plan.params.joint_stiffness)
     with pytest.raises(InvalidValueError, match="knowledge"):
         env.expert_action("oracle")
