@@ -113,11 +113,12 @@ PRESETS = {
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
 issue 13. ``"privileged-teacher"`` is the whole climb of the angled walls under the same
 randomisation, where the nominal planner fails on 6 of the 40 draws (2026-12-21; those of the
-robustness study's 20 were each a heavy payload on servos softer than modelled): the planners, and DAgger taught by the privileged expert (the
-learners see only their observations, which carry the measured contact forces), in the forces
-mode and in the residual mode (the privileged expert's forces less the nominal expert's: the
-correction the drawn friction and payload ask for), against DAgger taught by the nominal one; 40
-episodes per row, so that intervals of rates near 80 % and 100 % can part."""
+robustness study's 20 were each a heavy payload on servos softer than modelled): the planners,
+and DAgger taught by the privileged expert (the learners see only their observations, which
+carry the measured contact forces), in the forces mode and in the residual mode (the privileged
+expert's forces less the nominal expert's: the correction the drawn friction and payload ask
+for), against DAgger taught by the nominal one; 40 episodes per row, so that intervals of rates
+near 80 % and 100 % can part."""
 
 
 def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool, demos: dict):
