@@ -100,25 +100,23 @@ TEACHER_ROWS = (
     Row("planner (nominal)", "planner"),
     Row("planner (privileged, upper bound)", "planner", expert_knowledge="privileged"),
     Row("dagger", "dagger"),
-    Row("dagger (privileged teacher)", "dagger", teacher="privileged"),
-    Row("dagger residual (privileged teacher)", "dagger", "residual", teacher="privileged"),
+    Row("dagger residual (payload teacher)", "dagger", "residual", teacher="payload"),
 )
 
 PRESETS = {
     "randomized": Preset(EnvConfig(scenario="steps", randomize=True, rounds=2)),
-    "privileged-teacher": Preset(EnvConfig(scenario="angled", randomize=True), Budget(episodes=40),
+    "payload-teacher": Preset(EnvConfig(scenario="angled", randomize=True), Budget(episodes=100),
                                  TEACHER_ROWS),
 }
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
-issue 13. ``"privileged-teacher"`` is the whole climb of the angled walls under the same
-randomisation, where the nominal planner fails on 6 of the 40 draws (2026-12-21; those of the
+issue 13. ``"payload-teacher"`` is the whole climb of the angled walls under the same
+randomisation, where the nominal planner fails on 6 of 40 draws (2026-12-21; those of the
 robustness study's 20 were each a heavy payload on servos softer than modelled): the planners,
-and DAgger taught by the privileged expert (the learners see only their observations, which
-carry the measured contact forces), in the forces mode and in the residual mode (the privileged
-expert's forces less the nominal expert's: the correction the drawn friction and payload ask
-for), against DAgger taught by the nominal one; 40 episodes per row, so that intervals of rates
-near 80 % and 100 % can part."""
+and DAgger taught by the nominal expert and, in the residual mode, by an expert that knows the
+drawn payload (the label the correction the payload asks for; the learner sees only its
+observations, which carry the measured contact forces, and so the payload's weight); 100
+episodes per row, so that intervals of rates 10 points apart near 90 % can part."""
 
 
 def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool, demos: dict):

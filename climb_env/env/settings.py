@@ -19,7 +19,7 @@ from climb_env.errors import InvalidValueError
 from climb_env.gait import FOOTHOLD_MARGIN, GaitTiming
 
 _NUMBER = (int, float, np.integer, np.floating)
-KNOWLEDGE = ("nominal", "privileged")
+KNOWLEDGE = ("nominal", "payload", "privileged")
 """The values of :attr:`EnvSettings.expert_knowledge`."""
 REPLAN = (None, "round")
 """The values of :attr:`EnvSettings.replan`."""
@@ -186,8 +186,9 @@ class EnvSettings:
     mu the environment was made with, the plan's payload and the servos' nominal gains: what a robot
     without friction or mass sensing knows, and what the S_mu margin is for) or ``"privileged"``
     (the drawn mu, payload and servo gains, the set-points computed through the latter as with
-    ``known_servo_gains``: an upper bound, not a baseline). Without randomisation the two are the
-    same."""
+    ``known_servo_gains``: an upper bound, not a baseline) or ``"payload"`` (the drawn payload, the
+    nominal mu and gains: a robot that weighs what it carries, e.g. from its measured contact
+    forces). Without randomisation the three are the same."""
 
     # --- the action --------------------------------------------------------------------------
     action_mode: str = "forces"

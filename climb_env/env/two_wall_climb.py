@@ -396,6 +396,8 @@ class TwoWallClimbEnv(gym.Env):
             raise InvalidValueError("knowledge", knowledge, f"be one of {KNOWLEDGE} or None")
         if knowledge == "privileged":
             return self._mu, self._payload
+        if knowledge == "payload":
+            return self._nominal_mu, self._payload
         return self._nominal_mu, self._nominal_payload
 
     def measured_stance(self, knowledge: str | None = None) -> Stance:
@@ -403,7 +405,8 @@ class TwoWallClimbEnv(gym.Env):
         the stance mask and footholds' normals the next action is applied with, the walls' friction
         and the payload as ``knowledge`` knows them (None: the environment's ``expert_knowledge``;
         ``"nominal"``: the walls the environment was made with and the plan's payload, whatever a
-        randomised reset drew; ``"privileged"``: the drawn ones) and, with
+        randomised reset drew; ``"privileged"``: the drawn ones; ``"payload"``: the drawn payload on
+        the nominal walls) and, with
         ``acceleration_feedforward``, the planned body's acceleration (its inertial load ``m a``
         joins gravity's)."""
         self._require_reset()
