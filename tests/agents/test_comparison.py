@@ -20,15 +20,15 @@ def test_the_randomized_preset_trains_and_evaluates_every_row(tmp_path):
     assert (tmp_path / "dagger" / "model.zip").exists()
 
 
-def test_the_privileged_teacher_preset_trains_its_students_in_the_nominal_environment(tmp_path):
-    preset = PRESETS["privileged-teacher"]
-    assert preset.budget.episodes >= 40 and preset.env.randomize
+def test_the_payload_teacher_preset_trains_its_students_in_the_nominal_environment(tmp_path):
+    preset = PRESETS["payload-teacher"]
+    assert preset.budget.episodes >= 100 and preset.env.randomize
     teachers = {row.name: row.teacher for row in preset.rows}
-    assert teachers["dagger (privileged teacher)"] == "privileged" and teachers["dagger"] is None
+    assert teachers["dagger residual (payload teacher)"] == "payload" and teachers["dagger"] is None
     # the students are evaluated where the servo model and the expert are the nominal ones
     assert all(row.expert_knowledge == "nominal" for row in preset.rows if row.kind != "planner")
     tiny = preset.replace(env=preset.env.replace(rounds=1, max_episode_steps=30), budget=TINY)
     table = run_comparison(tiny, tmp_path).read_text()
     for row in preset.rows:
         assert f"| {row.name} | off | 1 |" in table, row
-    assert (tmp_path / "dagger_(privileged_teacher)" / "model.zip").exists()
+    assert (tmp_path / "dagger_residual_(payload_teacher)" / "model.zip").exists()

@@ -251,7 +251,7 @@ def _trajectory(seed: int, steps: int = 40) -> np.ndarray:
     return np.array(rows)
 
 
-@pytest.mark.parametrize("knowledge", ["nominal", "privileged"])
+@pytest.mark.parametrize("knowledge", ["nominal", "payload", "privileged"])
 def test_the_expert_knows_the_drawn_walls_payload_and_servos_only_when_privileged(knowledge):
     env = TwoWallClimbEnv("parallel", randomize={"mu": (0.6, 0.7), "payload": (2.0, 2.0),
                                                  "stiffness_scale": (0.85, 0.85)},
@@ -263,9 +263,10 @@ def test_the_expert_knows_the_drawn_walls_payload_and_servos_only_when_privilege
         np.testing.assert_allclose(stance.mu, env.drawn["mu"])
         assert stance.payload == 2.0
         np.testing.assert_allclose(env.controller.joint_stiffness, 0.85 * nominal_gains)
-    else:  # the walls the environment was made with, the plan's payload, the nominal servos
+    else:  # the walls the environment was made with, the nominal servos; "payload": the drawn payload
         np.testing.assert_allclose(stance.mu, [env.terrain.region(r).mu for r in env.plan.instant_regions[0]])
-        assert stance.payload == env.plan.payload == 0.0
+        assert stance.payload == (2.0 if knowledge == "payload" else env.plan.payload)
+        assert env.plan.payload == 0.0
         np.testing.assert_allclose(env.controller.joint_stiffness, nominal_gains)
     env.close()
 
@@ -278,7 +279,8 @@ def test_a_privileged_teachers_forces_carry_the_drawn_payload_in_a_nominal_envir
     env = TwoWallClimbEnv("parallel", randomize={"mu": (0.9, 0.9), "payload": (2.5, 2.5),
                                                  "stiffness_scale": (0.85, 0.85)})
     env.reset(seed=0)
-    assert env.measured_stance("privileged").payload == 2.5
+    assert env.measured_stance("privileged").payload == env.measured_stance("payload").payload == 2.5
+    np.testing.assert_array_equal(env.measured_stance("payload").mu, env.measured_stance().mu)
     assert env.measured_stance().payload == env.measured_stance("nominal").payload == 0.0
     own, taught = env.expert_world_forces(), env.expert_world_forces("privileged")
     np.testing.assert_array_equal(env.expert_world_forces("nominal"), own)   # one solve per step each
