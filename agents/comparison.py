@@ -111,7 +111,7 @@ PRESETS = {
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
 issue 13. ``"payload-teacher"`` is the whole climb of the angled walls under the same
-randomisation, where the nominal planner fails on 6 of 40 draws (2026-12-21; those of the
+randomisation, where the nominal planner fails on 18 of its 100 draws (2026-12-21; those of the
 robustness study's 20 were each a heavy payload on servos softer than modelled): the planners,
 and DAgger taught by the nominal expert and, in the residual mode, by an expert that knows the
 drawn payload (the label the correction the payload asks for; the learner sees only its
