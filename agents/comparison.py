@@ -59,9 +59,9 @@ class Row:
     """One row: an agent kind (``planner``, ``bc``, ``dagger``, ``ppo``, ``sac``), the action mode it
     acts in, whether it trains and is evaluated inside the filter, what the planner (and the
     environment's servo model) knows, and, for ``bc`` and ``dagger``, what the expert that labels
-    their data knows (``teacher``: None, the environment's ``expert_knowledge``; ``"privileged"``,
-    a privileged teacher: the drawn friction and payload in the labels, while the learner, trained
-    and evaluated in the nominal environment, sees only its observations)."""
+    their data knows (``teacher``: None, the environment's ``expert_knowledge``; ``"payload"`` or
+    ``"privileged"``: the drawn payload, or the drawn friction and payload, in the labels, while
+    the learner, trained and evaluated in the nominal environment, sees only its observations)."""
 
     name: str
     kind: str
@@ -106,7 +106,7 @@ TEACHER_ROWS = (
 PRESETS = {
     "randomized": Preset(EnvConfig(scenario="steps", randomize=True, rounds=2)),
     "payload-teacher": Preset(EnvConfig(scenario="angled", randomize=True), Budget(episodes=100),
-                                 TEACHER_ROWS),
+                              TEACHER_ROWS),
 }
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of

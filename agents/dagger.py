@@ -30,8 +30,9 @@ class DAggerConfig:
         bc: the supervised fit of each round.
         teacher: what the expert that labels the learner's states knows of a randomised episode
             (:func:`~agents.demonstrations.record`'s ``knowledge``; None: the environment's
-            ``expert_knowledge``; ``"privileged"``: a privileged teacher, the drawn friction and
-            payload, while the learner acts on observations alone).
+            ``expert_knowledge``; ``"payload"`` or ``"privileged"``: a teacher that knows the drawn
+            payload, or the drawn friction and payload, while the learner acts on observations
+            alone).
     """
 
     iterations: int = 3

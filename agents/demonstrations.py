@@ -17,8 +17,6 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
-from climb_env import KNOWLEDGE
-
 
 @dataclass(frozen=True, eq=False)
 class Demonstrations:
@@ -104,16 +102,15 @@ def record(env: gym.Env, episodes: int, seed: int, actor: Callable[[np.ndarray],
         rng: the generator for mixing and noise (default: seeded from ``seed``).
         knowledge: what the labelling expert knows of a randomised episode
             (``env.unwrapped.expert_action(knowledge)``; None: the environment's
-            ``expert_knowledge``). ``"privileged"`` in a nominal environment is a privileged
-            teacher: its labels use the drawn friction and payload, which the learner, acting on
+            ``expert_knowledge``; the environment rejects a value it has no expert for).
+            ``"payload"`` or ``"privileged"`` in a nominal environment is a teacher: its labels use
+            the drawn payload, or the drawn friction and payload, which the learner, acting on
             observations alone, never sees.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not 0.0 <= beta <= 1.0:
         raise ValueError(f"beta must be in [0, 1], got {beta}")
-    if knowledge not in (None, *KNOWLEDGE):
-        raise ValueError(f"knowledge must be None or one of {KNOWLEDGE}, got {knowledge!r}")
     rng = rng if rng is not None else np.random.default_rng(seed)
     expert = env.unwrapped.expert_action
     low, high = env.action_space.low, env.action_space.high

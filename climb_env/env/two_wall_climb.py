@@ -184,7 +184,6 @@ class TwoWallClimbEnv(gym.Env):
         self._command: Command | None = None  # the command last executed (the first after reset)
         self._mu = np.full(N_LEGS, 1.0)      # the walls' friction at the toes
         self._payload = plan.payload         # carried by the body [kg]
-        self._known_mu, self._known_payload = self._mu, self._payload  # what the expert and filter use
         self._nominal_mu, self._nominal_payload = self._mu, self._payload  # the made walls' and the plan's
         self._drawn: dict[str, float | None] = {}
         self._readout: Readout | None = None  # the simulator after the last step
@@ -261,7 +260,7 @@ class TwoWallClimbEnv(gym.Env):
         # the walls and payload the environment was made with, not what this reset drew
         self._nominal_mu = np.array([self.terrain.region(name).mu for name in start_regions])
         self._nominal_payload = self.plan.payload
-        self._known_mu, self._known_payload = self._friction_and_payload(self.settings.expert_knowledge)
+        known_mu, known_payload = self._friction_and_payload()
         params = self.plan.params
         self.sim.set_body_mass(params.body_mass + self._payload)
         nominal_kp = np.tile(np.asarray(params.joint_stiffness, dtype=float), (N_LEGS, 1))
@@ -288,9 +287,9 @@ class TwoWallClimbEnv(gym.Env):
         if self._internal.plan is not self.controller.plan:
             self._internal = InternalForces(self.controller.plan)
         plan = self.controller.plan
-        stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool), self._known_mu,
+        stance = Stance(plan.instant_toes[0], plan.normals[0], q0, np.ones(N_LEGS, bool), known_mu,
                         plan.instant_com[0], self.controller.command(0).rotation_body_to_world,
-                        self._known_payload)
+                        known_payload)
         forces = self._expert_forces(stance)
         if forces is None:
             forces = self._fallback_forces(stance)
@@ -387,13 +386,18 @@ class TwoWallClimbEnv(gym.Env):
         """
         return self.controller.command(min(self._step, self.controller.n_steps - 1))
 
-    def _friction_and_payload(self, knowledge: str | None) -> tuple[np.ndarray, float]:
-        """The walls' friction at the toes (6,) and the payload [kg] as ``knowledge`` knows them
-        (None: the environment's ``expert_knowledge``)."""
+    def _knowledge(self, knowledge: str | None) -> str:
+        """``knowledge`` checked, None resolved to the environment's ``expert_knowledge``."""
         if knowledge is None:
-            return self._known_mu, self._known_payload
+            return self.settings.expert_knowledge
         if knowledge not in KNOWLEDGE:
             raise InvalidValueError("knowledge", knowledge, f"be one of {KNOWLEDGE} or None")
+        return knowledge
+
+    def _friction_and_payload(self, knowledge: str | None = None) -> tuple[np.ndarray, float]:
+        """The walls' friction at the toes (6,) and the payload [kg] as ``knowledge`` knows them
+        (None: the environment's ``expert_knowledge``: what the expert and the filter use)."""
+        knowledge = self._knowledge(knowledge)
         if knowledge == "privileged":
             return self._mu, self._payload
         if knowledge == "payload":
@@ -473,8 +477,7 @@ class TwoWallClimbEnv(gym.Env):
     def expert_world_forces(self, knowledge: str | None = None) -> np.ndarray:
         """The forces of :meth:`expert_action` before the action mapping, (6, 3) [N, world
         frame], solved once per step and knowledge."""
-        self._friction_and_payload(knowledge)   # checks it
-        knowledge = knowledge or self.settings.expert_knowledge
+        knowledge = self._knowledge(knowledge)
         step, forces = self._expert_cache.get(knowledge, (-1, None))
         if step == self._step:
             return forces
@@ -561,7 +564,8 @@ class TwoWallClimbEnv(gym.Env):
         try:
             start = StartPosture(body.position, rpy_from_rotation(body.rotation_body_to_world), toes,
                                  tuple(regions))
-            result = replan_remaining(planned, done, start, terrain=walls, payload=self._known_payload,
+            _, known_payload = self._friction_and_payload()
+            result = replan_remaining(planned, done, start, terrain=walls, payload=known_payload,
                                       time_limit=self.settings.replan_time_limit, hexapod=self.hexapod)
         except Exception as err:  # noqa: BLE001 (a non-finite state, a solver's failure): never mid-episode
             record.update(status="error", reason=f"the current plan is kept: {type(err).__name__}: {err}")

@@ -426,10 +426,10 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     the regions the node's rows rule out and drops a child it proves infeasible before any solve;
     a subproblem reached again by fixing in another order is skipped. A child is queued with its
     parent's relaxation value plus the cost's growth over its toe's least move onto its region
-    (:class:`~planner.posture.growth.ToeGrowth`): best-first never solves a child that this bound already puts
-    above the plan. A
-    plan is found when a node's relaxed toes all lie in allowed regions (its relaxation is then
-    exact). Proven: the search stops when the best open bound is within ``rel_gap`` of the plan.
+    (:class:`~planner.posture.growth.ToeGrowth`): best-first never solves a child that this bound
+    already puts above the plan. A plan is found when a node's relaxed toes all lie in allowed
+    regions (its relaxation is then exact). Proven: the search stops when the best open bound is
+    within ``rel_gap`` of the plan.
 
     ``warm_start``, a previous plan of the problem (a re-plan's current plan), seeds the search
     with its regions (:func:`warm_node`).

@@ -52,7 +52,7 @@ def test_a_privileged_teacher_labels_with_the_drawn_payload(short):
     """In a randomised environment whose expert knows only the nominal walls, the privileged
     teacher's labels are the expert's actions for the drawn friction and payload (here heavier:
     larger vertical forces), the learner's observations the same states; a knowledge the
-    environment has no expert for is rejected before any episode runs."""
+    environment has no expert for is rejected (by the environment, at its first label)."""
     config = short.replace(max_episode_steps=5, randomize=True)
     env = make_env(config)
     try:
