@@ -61,6 +61,7 @@ from planner.model import (
     rpy_from_rotation,
     safety_factors,
     skew,
+    unit_normals,
 )
 from planner.parallel import (
     BACKENDS,
@@ -101,5 +102,5 @@ __all__ = [
     "rounds_to_goal", "rpy_from_rotation", "StartPosture",
     "safety_factors", "SafetyFactors", "scenarios", "skew", "SolverUnavailableError", "Stance",
     "StanceMatrices", "Status", "StepBounds", "SuiteTerrain", "Terrain", "terrain_suite",
-    "UnreachableError", "wall_of",
+    "unit_normals", "UnreachableError", "wall_of",
 ]

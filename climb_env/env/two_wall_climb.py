@@ -91,9 +91,11 @@ from planner import (
     StartPosture,
     Terrain,
     UnreachableError,
+    contact_frames,
     replan_forces,
     replan_remaining,
     rpy_from_rotation,
+    unit_normals,
     wall_of,
 )
 
@@ -187,6 +189,8 @@ class TwoWallClimbEnv(gym.Env):
         self._nominal_mu, self._nominal_payload = self._mu, self._payload  # the made walls' and the plan's
         self._drawn: dict[str, float | None] = {}
         self._readout: Readout | None = None  # the simulator after the last step
+        self._stance_cache: dict[str, tuple] = {}  # per knowledge: ((readout, step, controller), stance)
+        self._command_normals: tuple | None = None  # (footholds' key, unit normals, contact frames)
         self._normal = [0.0] * N_LEGS        # |normal force| per toe [N], plain floats
         self._tangential = [0.0] * N_LEGS    # |friction force| per toe [N]
         self._progress = 0.0                 # along the planned COM path, 0..1
@@ -414,13 +418,41 @@ class TwoWallClimbEnv(gym.Env):
         ``acceleration_feedforward``, the planned body's acceleration (its inertial load ``m a``
         joins gravity's)."""
         self._require_reset()
+        knowledge = self._knowledge(knowledge)
+        # one stance per readout, step, plan and knowledge: the expert, an action's residual and the
+        # safety filter all read it in the same control step (and its derived matrices with it)
+        key = (self._readout, self._step, self.controller)
+        cached = self._stance_cache.get(knowledge)
+        if cached is not None and all(a is b for a, b in zip(cached[0], key)):
+            return cached[1]
         reading, upcoming = self._readout, self._upcoming()
         body = reading.body
         acceleration = (self.controller.planned_acceleration(upcoming.step)
                         if self.settings.acceleration_feedforward else None)
         mu, payload = self._friction_and_payload(knowledge)
-        return Stance(reading.toe_positions, upcoming.normals, reading.joint_angles, upcoming.in_stance,
-                      mu, body.position, body.rotation_body_to_world, payload, acceleration)
+        fields = (reading.toe_positions, upcoming.normals, reading.joint_angles, upcoming.in_stance, mu,
+                  body.position, body.rotation_body_to_world, payload, acceleration)
+        normals, frames = self._unit_normals(upcoming)
+        if reading.finite and normals is not None:  # checked already: the readout and the command's
+            stance = Stance.trusted(*fields[:1], normals, *fields[2:], frames=frames)
+        else:  # the checks say what is wrong (a ValueError)
+            stance = Stance(*fields)
+        self._stance_cache[knowledge] = (key, stance)
+        return stance
+
+    def _unit_normals(self, command: Command) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The command's footholds' unit normals and their contact frames as a checked
+        :class:`Stance` holds them, once per set of footholds (they change where a leg lands);
+        None where that command cannot make one (fewer than three stance legs)."""
+        key = command.normals.tobytes() + command.in_stance.tobytes()
+        cached = self._command_normals
+        if cached is None or cached[0] != key:
+            normals = frames = None
+            if int(np.count_nonzero(command.in_stance)) >= 3 and command.in_stance.dtype == bool:
+                normals = unit_normals(command.normals)
+                frames = contact_frames(normals)
+            cached = self._command_normals = (key, normals, frames)
+        return cached[1], cached[2]
 
     def measured_contact_forces(self) -> np.ndarray:
         """The forces the walls exert on the toes now, world frame, (6, 3) [N] (the simulator's
@@ -655,7 +687,18 @@ class TwoWallClimbEnv(gym.Env):
         # the servos' mechanical work in the step, |tau . dq| per joint (motoring and braking alike)
         moved = self._readout.joint_angles - angles_before
         info["energy"] = float(np.abs(self.sim.mean_torques * moved).sum())
+        self._next_commands()
         return self._observation(), reward, terminated, False, info
+
+    def _next_commands(self) -> None:
+        """Computes the next step's command, and with ``acceleration_feedforward`` the one after it
+        (the planned acceleration at the next step is a second difference over them): work of the
+        schedule each step needs once, done in the step rather than by whichever of the expert, the
+        safety filter or the next step first reads the stance (the controller keeps them)."""
+        last = self.controller.n_steps - 1
+        self.controller.command(min(self._step, last))
+        if self.settings.acceleration_feedforward:
+            self.controller.command(min(self._step + 1, last))
 
     def _get_rew(self, values: list[float], moved: list[float]) -> tuple[float, dict[str, float]]:
         """The step's reward and its terms, from the action's 18 ``values`` and the loaded stance

@@ -293,21 +293,21 @@ def _affine_shortcut(rows: ContactRows, a: np.ndarray, b: np.ndarray, target: np
     of one small linear solve instead of an interior-point run.
     """
     start = time.perf_counter()
-    eq = a[rows.equilibrium, :3 * rows.n]
+    forces = slice(0, 3 * rows.n)
+    eq = a[rows.equilibrium, forces]
     residual = eq @ target - b[rows.equilibrium]
     point = target - eq.T @ np.linalg.solve(eq @ eq.T, residual)
-    torques = a[rows.torque_upper, :3 * rows.n] @ point
     local = point.reshape(rows.n, 3)
     tangential = np.hypot(local[:, 1], local[:, 2])
-    safe = (np.all(np.abs(torques) <= b[rows.torque_upper])
-            and np.all(-local[:, 0] <= b[rows.normal])
-            and np.all(tangential <= slope * local[:, 0])
-            and np.all(a[rows.extra, :3 * rows.n] @ point <= b[rows.extra]))  # the force box
-    if safe and len(rows.offset_cone):  # the realisation margin: s = b - A y, (c'_i f_n - d_i) first
-        offset = rows.offset_cone[0::3]
-        safe = bool(np.all(tangential <= b[offset] - a[offset, :3 * rows.n] @ point))
-    if not safe:
+    # the bound most often broken first (the cone: a proposal off the safe set), the rest only then
+    if not ((tangential <= slope * local[:, 0]).all() and (-local[:, 0] <= b[rows.normal]).all()
+            and (np.abs(a[rows.torque_upper, forces] @ point) <= b[rows.torque_upper]).all()
+            and (a[rows.extra, forces] @ point <= b[rows.extra]).all()):  # the force box
         return None
+    if len(rows.offset_cone):  # the realisation margin: s = b - A y, (c'_i f_n - d_i) first
+        offset = rows.offset_cone[0::3]
+        if not (tangential <= b[offset] - a[offset, forces] @ point).all():
+            return None
     return Solution("Solved", point, float(np.sum((point - target) ** 2)), 0, time.perf_counter() - start)
 
 

@@ -18,6 +18,7 @@ sparsity pattern and then only re-solved with new data: no rebuild per instant.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -61,6 +62,11 @@ class StanceMatrices:
 
     @classmethod
     def of(cls, hexapod: Hexapod, stance: Stance) -> StanceMatrices:
+        """The matrices of ``stance`` for ``hexapod``, computed once per stance and robot."""
+        return stance.derived((cls, hexapod), lambda: cls._compute(hexapod, stance))
+
+    @classmethod
+    def _compute(cls, hexapod: Hexapod, stance: Stance) -> StanceMatrices:
         legs = stance.legs
         frames = stance.frames[legs]
         world_from_local = frames.transpose(0, 2, 1)  # C_k^T
@@ -98,19 +104,28 @@ class ForceBox:
     def rows(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One inequality row per bound for n toes: the force column (k,), its sign (k,) and the
         bound (k,) [N]; normals first (n rows), then +-f_t1, +-f_t2 (4n rows), each group only
-        when its bound is finite."""
-        columns, signs, bounds = [], [], []
-        if math.isfinite(self.max_normal):
-            columns.append(3 * np.arange(n))
-            signs.append(np.ones(n))
-            bounds.append(np.full(n, self.max_normal))
-        if math.isfinite(self.max_tangent):
-            columns.append(np.repeat(3 * np.arange(n)[:, None] + [1, 2], 2, axis=1).ravel())
-            signs.append(np.tile([1.0, -1.0], 2 * n))
-            bounds.append(np.full(4 * n, self.max_tangent))
-        if not columns:
-            return np.zeros(0, dtype=int), np.zeros(0), np.zeros(0)
-        return np.concatenate(columns), np.concatenate(signs), np.concatenate(bounds)
+        when its bound is finite. Read-only arrays, built once per box and n (the safety filter
+        asks for them at every step)."""
+        return _box_rows(self.max_normal, self.max_tangent, n)
+
+
+@functools.lru_cache(maxsize=64)
+def _box_rows(max_normal: float, max_tangent: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`ForceBox.rows` of the box ``(max_normal, max_tangent)``."""
+    columns, signs, bounds = [], [], []
+    if math.isfinite(max_normal):
+        columns.append(3 * np.arange(n))
+        signs.append(np.ones(n))
+        bounds.append(np.full(n, max_normal))
+    if math.isfinite(max_tangent):
+        columns.append(np.repeat(3 * np.arange(n)[:, None] + [1, 2], 2, axis=1).ravel())
+        signs.append(np.tile([1.0, -1.0], 2 * n))
+        bounds.append(np.full(4 * n, max_tangent))
+    rows = ((np.concatenate(columns), np.concatenate(signs), np.concatenate(bounds)) if columns
+            else (np.zeros(0, dtype=int), np.zeros(0), np.zeros(0)))
+    for array in rows:
+        array.setflags(write=False)
+    return rows
 
 
 class ContactRows:
@@ -139,6 +154,9 @@ class ContactRows:
         self.extra_cols = np.arange(3 * n, self.nx)
         k, r, c = np.meshgrid(np.arange(n), np.arange(3), np.arange(3), indexing="ij")
         self._block_rows, self._block_cols = (3 * k + r).ravel(), (3 * k + c).ravel()
+        # fill()'s index arrays, built once: it runs at every safety-filter and force-planner call
+        self._upper_blocks, self._lower_blocks = 6 + self._block_rows, 6 + 3 * n + self._block_rows
+        self._normal_columns, self._force_columns = 3 * np.arange(n), np.arange(3 * n)
 
     def cones(self) -> list:
         nonnegative = 7 * self.n + len(self.extra)
@@ -171,14 +189,14 @@ class ContactRows:
         a[self.equilibrium, :3 * n] = mats.equilibrium
         b[self.equilibrium] = -mats.load / force_unit
         blocks = mats.torque_blocks.ravel()
-        a[6 + self._block_rows, self._block_cols] = blocks
-        a[6 + 3 * n + self._block_rows, self._block_cols] = -blocks
+        a[self._upper_blocks, self._block_cols] = blocks
+        a[self._lower_blocks, self._block_cols] = -blocks
         b[self.torques] = torque_limit / force_unit
-        a[self.normal, 3 * np.arange(n)] = -1.0
+        a[self.normal, self._normal_columns] = -1.0
         b[self.normal] = -min_normal_force / force_unit
         scale = np.ones(3 * n)
         scale[0::3] = cone_slope
-        a[self.cone, np.arange(3 * n)] = -scale
+        a[self.cone, self._force_columns] = -scale
         return a, b
 
     def fill_offset_cones(self, a: np.ndarray, b: np.ndarray, slope: np.ndarray, offset: np.ndarray) -> None:

@@ -19,7 +19,7 @@ from planner.model.safety import (
     friction_margin,
     safety_factors,
 )
-from planner.model.stance import Stance, contact_frames
+from planner.model.stance import Stance, contact_frames, unit_normals
 from planner.model.stiffness import (
     joint_targets,
     joint_torques,
@@ -36,6 +36,6 @@ __all__ = [
     "critical_friction", "factors_of", "friction_margin", "joint_targets", "joint_torques",
     "limb_stiffness", "linearized_rotation", "linearized_rotation_rows", "rotation_entries",
     "rotation_matrix", "rpy_from_rotation", "safety_factors", "servo_offsets", "skew", "toe_forces",
-    "wall_deflections",
+    "unit_normals", "wall_deflections",
     "whole_body_stiffness", "wrench_maps",
 ]

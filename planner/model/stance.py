@@ -40,6 +40,15 @@ def contact_frames(normals: np.ndarray) -> np.ndarray:
     return frames
 
 
+def unit_normals(normals: np.ndarray) -> np.ndarray:
+    """Each row of ``normals`` (n, 3) scaled to unit length (a new array), as a :class:`Stance`
+    holds them; :class:`InvalidInputError` for a zero row."""
+    lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+    if (lengths < 1e-9).any():
+        raise InvalidInputError("Stance.normals has a zero row: give each toe its wall's normal")
+    return normals / lengths[:, None]
+
+
 @dataclass(frozen=True, eq=False)
 class Stance:
     """The robot's contact state at one instant, in the world frame.
@@ -70,11 +79,7 @@ class Stance:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "toes", checked_array(self.toes, (N_LEGS, 3), "Stance.toes", copy=True))
-        normals = checked_array(self.normals, (N_LEGS, 3), "Stance.normals", copy=True)
-        lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-        if (lengths < 1e-9).any():
-            raise InvalidInputError("Stance.normals has a zero row: give each toe its wall's normal")
-        set_(self, "normals", normals / lengths[:, None])
+        set_(self, "normals", unit_normals(checked_array(self.normals, (N_LEGS, 3), "Stance.normals")))
         set_(self, "joint_angles",
              checked_array(self.joint_angles, (N_LEGS, 3), "Stance.joint_angles", copy=True))
         mask = np.asarray(self.in_stance)
@@ -105,6 +110,35 @@ class Stance:
         if self.acceleration is not None:
             set_(self, "acceleration",
                  checked_array(self.acceleration, (3,), "Stance.acceleration", copy=True))
+
+    @classmethod
+    def trusted(cls, toes: np.ndarray, normals: np.ndarray, joint_angles: np.ndarray,
+                in_stance: np.ndarray, mu: np.ndarray, com: np.ndarray, rotation_body_to_world: np.ndarray,
+                payload: float = 0.0, acceleration: np.ndarray | None = None,
+                frames: np.ndarray | None = None) -> Stance:
+        """A stance from arrays already in the form the checks give them (float arrays of the
+        fields' shapes, finite; unit normals (:func:`unit_normals`); a bool mask of three legs or
+        more; mu (6,) positive), neither checked nor copied: for data its caller has produced and
+        checked, at every control step (the environment's measured stance: the checks cost
+        0.1-0.3 ms there, more than the safety filter's solve). ``frames``: the normals'
+        :func:`contact_frames`, where the caller has them. The caller must not change the arrays
+        afterwards."""
+        stance = object.__new__(cls)
+        stance.__dict__.update(toes=toes, normals=normals, joint_angles=joint_angles, in_stance=in_stance,
+                               mu=mu, com=com, rotation_body_to_world=rotation_body_to_world, payload=payload,
+                               acceleration=acceleration)
+        if frames is not None:
+            stance.__dict__["frames"] = frames  # the cached property's value
+        return stance
+
+    def derived(self, key, compute):
+        """``compute()``, computed once per stance and ``key`` (a stance is frozen): what the force
+        planner, the expert and the safety filter all derive from the same measured stance in one
+        control step (:meth:`planner.force.rows.StanceMatrices.of`)."""
+        cache = self.__dict__.setdefault("_derived", {})
+        if key not in cache:
+            cache[key] = compute()
+        return cache[key]
 
     @property
     def legs(self) -> np.ndarray:

@@ -8,7 +8,7 @@ import pytest
 
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
 from climb_env import OBS_SIZE, REWARD_TERMS, InvalidValueError, TwoWallClimbEnv
-from planner import PostureSettings, StanceMatrices, plan_climb, scenarios, terrain_suite
+from planner import PostureSettings, Stance, StanceMatrices, plan_climb, scenarios, terrain_suite
 
 
 def run_expert(env, max_steps: int = 100_000) -> dict:
@@ -268,6 +268,35 @@ def test_the_expert_knows_the_drawn_walls_payload_and_servos_only_when_privilege
         assert stance.payload == (2.0 if knowledge == "payload" else env.plan.payload)
         assert env.plan.payload == 0.0
         np.testing.assert_allclose(env.controller.joint_stiffness, nominal_gains)
+    env.close()
+
+
+def test_the_measured_stance_is_the_checked_one_read_once_per_step_and_knowledge():
+    """``measured_stance()`` skips the checks of data the environment has checked (Stance.trusted)
+    and is read once per step: every field, its contact frames and its derived matrices are those
+    of the checked construction from the same readout, bit for bit; the next step reads a new one."""
+    env = TwoWallClimbEnv("steps", randomize={"payload": (1.0, 1.0)})
+    env.reset(seed=0)
+    for step in range(40):
+        stance = env.measured_stance()
+        assert env.measured_stance() is stance and env.measured_stance("payload") is not stance
+        checked = Stance(*(getattr(stance, name) for name in (
+            "toes", "normals", "joint_angles", "in_stance", "mu", "com", "rotation_body_to_world",
+            "payload", "acceleration")))
+        for name in ("toes", "normals", "joint_angles", "in_stance", "mu", "com", "rotation_body_to_world",
+                     "acceleration", "frames"):
+            np.testing.assert_array_equal(getattr(stance, name), getattr(checked, name), err_msg=name)
+        # the unit normals the checked construction makes of the upcoming command's footholds
+        command = env.controller.command(step)
+        np.testing.assert_array_equal(stance.normals,
+                                      Stance(stance.toes, command.normals, stance.joint_angles).normals)
+        ours, theirs = StanceMatrices.of(env.hexapod, stance), StanceMatrices.of(env.hexapod, checked)
+        assert StanceMatrices.of(env.hexapod, stance) is ours
+        np.testing.assert_array_equal(ours.equilibrium, theirs.equilibrium)
+        np.testing.assert_array_equal(ours.torque_blocks, theirs.torque_blocks)
+        np.testing.assert_array_equal(ours.load, theirs.load)
+        env.step(env.expert_action())
+        assert env.measured_stance() is not stance
     env.close()
 
 
