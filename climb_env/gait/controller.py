@@ -175,6 +175,7 @@ class GaitController:
         """Control steps from the start of the plan to the end of the settle phase."""
         self._segment_of_step = np.concatenate([np.full(s.steps, i) for i, s in enumerate(self.segments)])
         self._cache: dict[int, tuple[Command, np.ndarray, np.ndarray]] = {}
+        self._last_frames: tuple[bytes, np.ndarray] | None = None  # (footholds' normals, their frames)
         self._swing_inverse: dict[int, np.ndarray] = {}  # inverse Jacobian of the swing leg per step
         self._gravity: dict[int, np.ndarray] = {}  # the legs' gravity torques at each step's pose
         self.reset(np.zeros((N_LEGS, 3)))
@@ -269,8 +270,16 @@ class GaitController:
             q[swing] = self._kinematics(step - 1)[1][swing] if step > 0 else plan.joint_angles[k, swing]
         jacobians = self.hexapod.jacobians(q, rotation)
         command = Command(step, k, phase, fraction, (step + 1) / self.n_steps, com, rotation, toes,
-                          in_stance, swing, normals, contact_frames(normals))
+                          in_stance, swing, normals, self._frames(normals))
         return command, q, jacobians
+
+    def _frames(self, normals: np.ndarray) -> np.ndarray:
+        """The footholds' contact frames, once per set of footholds (they change where a leg lands,
+        not from one step to the next)."""
+        key = normals.tobytes()
+        if self._last_frames is None or self._last_frames[0] != key:
+            self._last_frames = (key, contact_frames(normals))
+        return self._last_frames[1]
 
     def _swing_point(self, k: int, leg: int, phase: str, s: float) -> np.ndarray:
         """The swing toe's position: retract, move at a clearance, approach (module docstring)."""

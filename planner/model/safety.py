@@ -67,7 +67,7 @@ def check_forces(forces) -> np.ndarray:
     forces = np.asarray(forces, dtype=float)
     if forces.shape != (N_LEGS, 3):
         raise InvalidInputError(f"forces must have shape (6, 3) [N], one row per leg, got {forces.shape}")
-    if not np.all(np.isfinite(forces)):
+    if not np.isfinite(forces).all():  # the method: np.all's dispatch costs as much as the check
         raise InvalidInputError("forces contain NaN or inf")
     return forces
 
