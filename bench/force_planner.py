@@ -48,10 +48,19 @@ def stances(hexapod: Hexapod, count: int, rng: np.random.Generator) -> list[Stan
     return result
 
 
-def median_ms(function, items, repeats: int, label: str) -> float:
+def fresh(stance: Stance) -> Stance:
+    """A new stance of the same values: what a stance derives once (its matrices) is then part of
+    the timed solve, as for the environment's new stance at every step."""
+    return Stance.trusted(stance.toes, stance.normals, stance.joint_angles, stance.in_stance, stance.mu,
+                          stance.com, stance.rotation_body_to_world, stance.payload, stance.acceleration)
+
+
+def median_ms(function, items, repeats: int, label: str, prepare=lambda item: item) -> float:
+    """Median time of ``function(prepare(item))`` over the items and repeats, ``prepare`` untimed."""
     times = []
     for _ in tqdm(range(repeats), desc=label, leave=False):
         for item in items:
+            item = prepare(item)
             start = time.perf_counter()
             function(item)
             times.append(time.perf_counter() - start)
@@ -78,10 +87,11 @@ def main() -> None:
     # Proposals a learning agent might make: the plan plus noise, rarely safe as they are.
     proposals = [(s, r.forces + rng.normal(scale=30.0, size=(6, 3))) for s, r in zip(cases, planned)]
 
-    fast_plan = median_ms(planner.solve, cases, args.repeats, "fast planner")
+    fast_plan = median_ms(planner.solve, cases, args.repeats, "fast planner", fresh)
     naive_plan = median_ms(lambda s: force_plan_reference(hexapod, s, planner.settings), cases, 1,
                            "cvxpy planner")
-    fast_proj = median_ms(lambda c: projector.project(*c), proposals, args.repeats, "fast projection")
+    fast_proj = median_ms(lambda c: projector.project(*c), proposals, args.repeats, "fast projection",
+                          lambda c: (fresh(c[0]), c[1]))
     naive_proj = median_ms(lambda c: projection_reference(hexapod, c[0], c[1], 1.8, 1.0, 2.0),
                            proposals, 1, "cvxpy projection")
     shortcut = sum(projector.project(*c).iterations == 0 for c in proposals)

@@ -1,8 +1,10 @@
-"""Command line of the planner: ``python -m planner demo | plan | feasibility`` (``--help`` on each).
+"""Command line of the planner: ``python -m planner demo | plan | feasibility | build-solvers``
+(``--help`` on each).
 
     python -m planner demo                        # one force plan on the nominal stance, printed
     python -m planner plan --scenario obstacle    # postures, then forces at every gait instant
     python -m planner feasibility                 # the (alpha, mu) map of angled walls
+    python -m planner build-solvers               # the safety filter's generated solvers, ahead of use
 """
 
 from __future__ import annotations
@@ -91,6 +93,23 @@ def feasibility(args: argparse.Namespace) -> int:
     return 0
 
 
+def build_solvers(args: argparse.Namespace) -> int:
+    import time
+
+    from planner.errors import SolverUnavailableError
+    from planner.force.projection import build_generated_solvers
+    from planner.generated import cache_dir
+
+    start = time.perf_counter()
+    try:
+        count = build_generated_solvers()
+    except SolverUnavailableError as error:
+        print(f"no generated solvers: {error}; the safety filter solves with Clarabel", file=sys.stderr)
+        return 1
+    print(f"{count} generated solvers in {cache_dir()} ({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     from planner.parallel import add_backend_arguments
     from planner.posture import METHODS, SOLVERS
@@ -142,6 +161,9 @@ def main(argv: list[str] | None = None) -> int:
     p_feas.add_argument("--save", default="feasibility.json", help="where to write the grid (JSON)")
     p_feas.add_argument("--plot", default="feasibility.png", help="where to draw the regions (PNG)")
     p_feas.set_defaults(run=feasibility)
+    p_build = sub.add_parser("build-solvers", help="generate and compile the safety projection's QOCO "
+                             "solvers (SafetyFilter(solver='generated')) into their cache ahead of use")
+    p_build.set_defaults(run=build_solvers)
     args = parser.parse_args(argv)
     return args.run(args)
 

@@ -37,14 +37,16 @@ import dataclasses
 import functools
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from planner.conic import ClarabelProblem, Solution
-from planner.errors import InvalidInputError
+from planner.errors import InvalidInputError, SolverUnavailableError
 from planner.force.planner import DEFAULT_S_MU
 from planner.force.rows import ContactRows, ForceBox, StanceMatrices
+from planner.generated import GeneratedProblem
 from planner.model.robot import Hexapod, HexapodParams
 from planner.model.safety import check_forces, factors_of
 from planner.model.stance import Stance
@@ -94,27 +96,63 @@ class ProjectionResult:
     realisation_bound_met: bool = True
 
 
-class ForceProjector:
-    """Projects proposed forces onto the safe set; one Clarabel problem per stance mask, reused."""
+SOLVERS = ("clarabel", "generated")
+"""How :class:`ForceProjector` solves a projection: ``"clarabel"``, by Clarabel; ``"generated"``,
+by a QOCO solver generated for its sparsity pattern (:mod:`planner.generated`), and by Clarabel
+where that one does not solve it (QOCO detects no infeasibility: Clarabel says why)."""
 
-    def __init__(self, hexapod: Hexapod | None = None) -> None:
+
+@dataclass(frozen=True, eq=False)
+class _Problems:
+    """A projection's problem for one stance mask: Clarabel's, and with the ``"generated"`` solver
+    the generated one, tried first."""
+
+    rows: ContactRows
+    clarabel: ClarabelProblem
+    generated: GeneratedProblem | None = None
+
+    def solve(self, a: np.ndarray, b: np.ndarray, q: np.ndarray) -> Solution:
+        if self.generated is None:
+            return self.clarabel.solve(a, b, q)
+        first = self.generated.solve(a, b, q)
+        if first.solved:
+            return first
+        second = self.clarabel.solve(a, b, q)
+        return dataclasses.replace(second, solve_time=second.solve_time + first.solve_time)
+
+
+class ForceProjector:
+    """Projects proposed forces onto the safe set; one problem per stance mask, reused.
+
+    Args:
+        hexapod: the robot (default: the paper's).
+        solver: one of :data:`SOLVERS`; ``"generated"`` falls back to ``"clarabel"`` with a warning
+            where the generated solver cannot be built (no qocogen, no C compiler).
+    """
+
+    def __init__(self, hexapod: Hexapod | None = None, solver: str = "clarabel") -> None:
+        if solver not in SOLVERS:
+            raise InvalidInputError(f"solver must be one of {SOLVERS}, got {solver!r}")
         self.hexapod = hexapod if hexapod is not None else Hexapod()
-        self._projections: dict[tuple, tuple[ContactRows, ClarabelProblem]] = {}  # by (mask, box)
+        self.solver = solver
+        self._projections: dict[tuple, _Problems] = {}  # by (mask, box, rate bound, realisation)
         self._fallbacks: dict[tuple, tuple[ContactRows, ClarabelProblem]] = {}
 
-    def _projection(self, stance: Stance, box: ForceBox, rate_bound: bool, realisation: bool
-                    ) -> tuple[ContactRows, ClarabelProblem]:
-        key = (tuple(stance.in_stance), box, rate_bound, realisation)
+    def _projection(self, stance: Stance, box: ForceBox, rate_bound: bool, realisation: bool) -> _Problems:
+        key = (stance.in_stance.tobytes(), box, rate_bound, realisation)
         if key not in self._projections:
-            n = len(stance.legs)
-            columns, _, _ = box.rows(n)
-            if rate_bound:
-                columns = np.concatenate([columns, _rate_rows(np.zeros((n, 3)), 0.0)[0]])
-            # the force box, then the rate bound; the realisation margin as second cones
-            rows = ContactRows(n, extra_rows=len(columns), offset_cones=realisation)
-            pattern = rows.pattern()
-            pattern[rows.extra, columns] = True
-            self._projections[key] = rows, ClarabelProblem(pattern, rows.cones(), np.full(rows.nx, 2.0))
+            rows, pattern = _layout(len(stance.legs), box, rate_bound, realisation)
+            p_diagonal = np.full(rows.nx, 2.0)
+            problems = _Problems(rows, ClarabelProblem(pattern, rows.cones(), p_diagonal))
+            if self.solver == "generated":
+                try:
+                    generated = _generated(rows, pattern)
+                except SolverUnavailableError as error:
+                    warnings.warn(f"the safety projection solves with Clarabel: {error}", stacklevel=3)
+                    self.solver = "clarabel"
+                else:
+                    problems = dataclasses.replace(problems, generated=generated)
+            self._projections[key] = problems
         return self._projections[key]
 
     def _fallback(self, stance: Stance, box: ForceBox) -> tuple[ContactRows, ClarabelProblem]:
@@ -160,7 +198,7 @@ class ForceProjector:
         proposed = check_forces(proposed)
         for name, value, low in (("s_mu", s_mu, 1.0), ("s_tau", s_tau, 1.0),
                                  ("min_normal_force", min_normal_force, 0.0)):
-            if not np.isfinite(value) or value < low:
+            if not math.isfinite(value) or value < low:
                 raise InvalidInputError(f"{name} must be a number >= {low}, got {value}")
         for name, value in (("max_normal_force", max_normal_force), ("max_tangent_force", max_tangent_force)):
             if math.isnan(value) or value <= 0:
@@ -171,7 +209,7 @@ class ForceProjector:
         if math.isnan(max_change) or max_change <= 0:
             raise InvalidInputError(f"max_change must be a positive force [N] or inf, got {max_change}")
         radius = _radius(realisation_error)
-        if not np.isfinite(realised_s_mu) or realised_s_mu < 1:
+        if not math.isfinite(realised_s_mu) or realised_s_mu < 1:
             raise InvalidInputError(f"realised_s_mu must be a number >= 1, got {realised_s_mu}")
         rate_bound = reference is not None and math.isfinite(max_change)
         if rate_bound:
@@ -193,7 +231,8 @@ class ForceProjector:
         else:
             radius = radius[mats.legs]
             realisation = bool(np.any(radius > 0))
-        rows, problem = self._projection(stance, box, rate_bound, realisation)
+        problems = self._projection(stance, box, rate_bound, realisation)
+        rows = problems.rows
         a, b = rows.fill(mats, slope, torque_limit, min_normal_force, scale)
         a[rows.extra, columns] = signs
         b[rows.extra] = bounds / scale
@@ -203,7 +242,7 @@ class ForceProjector:
         shortcut = _affine_shortcut(rows, a, b, target, slope)
         if shortcut is not None:
             return self._result(stance, mats, shortcut, proposed, True, 0.0, "", shortcut.solve_time)
-        solution = problem.solve(a, b, -2.0 * target)
+        solution = problems.solve(a, b, -2.0 * target)
         if solution.solved:
             return self._result(stance, mats, solution, proposed, True, 0.0, "", solution.solve_time)
         if rate_bound or realisation:  # safety first: without the rate bound, then without the margin
@@ -283,6 +322,38 @@ def _rate_rows(reference_local: np.ndarray, max_change: float
     columns = np.repeat(np.arange(len(flat)), 2)
     signs = np.tile([1.0, -1.0], len(flat))
     return columns, signs, signs * np.repeat(flat, 2) + max_change
+
+
+def _layout(n: int, box: ForceBox, rate_bound: bool, realisation: bool) -> tuple[ContactRows, np.ndarray]:
+    """The rows of a projection with n stance toes and their sparsity pattern (m, nx): the shared
+    rows, the force box, then the rate bound; the realisation margin as second cones."""
+    columns, _, _ = box.rows(n)
+    if rate_bound:
+        columns = np.concatenate([columns, _rate_rows(np.zeros((n, 3)), 0.0)[0]])
+    rows = ContactRows(n, extra_rows=len(columns), offset_cones=realisation)
+    pattern = rows.pattern()
+    pattern[rows.extra, columns] = True
+    return rows, pattern
+
+
+def _generated(rows: ContactRows, pattern: np.ndarray) -> GeneratedProblem:
+    """The generated solver of a projection laid out as ``rows`` with ``pattern``."""
+    return GeneratedProblem(pattern, 6, 7 * rows.n + len(rows.extra), np.full(rows.nx, 2.0))
+
+
+def build_generated_solvers(stance_legs=range(3, 7)) -> int:
+    """Builds, where the cache has none, the generated solvers of the safety filter's projections
+    (:mod:`planner.generated`): for these numbers of stance legs, inside its force box, with and
+    without the rate bound and the realisation margin; returns how many there are. Raises
+    :class:`~planner.errors.SolverUnavailableError` where they cannot be built."""
+    box = ForceBox(1.0, 1.0)  # both bounds finite, as the filter's action box: the pattern, not the values
+    count = 0
+    for n in stance_legs:
+        for rate_bound in (False, True):
+            for realisation in (False, True):
+                _generated(*_layout(n, box, rate_bound, realisation))
+                count += 1
+    return count
 
 
 def _affine_shortcut(rows: ContactRows, a: np.ndarray, b: np.ndarray, target: np.ndarray,

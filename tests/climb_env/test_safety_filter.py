@@ -1,3 +1,5 @@
+import importlib.util
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -5,6 +7,7 @@ import pytest
 from agents import EnvConfig, RandomAgent, evaluate
 from climb_env import SafetyFilter  # importing climb_env registers TwoWallClimb-v0
 from planner import ForcePlanner, ForceSettings, PlannerError, safety_factors
+from planner.generated import compiler
 
 
 @pytest.fixture
@@ -35,9 +38,12 @@ def check_safe(env, forces, s_mu, s_tau, min_normal):
     assert safety_factors(base.hexapod, stance, forces).s_mu >= s_mu * (1 - 1e-3)
 
 
-def test_filtered_random_proposals_are_safe_along_an_expert_episode(env, rng):
-    """At stances the expert visits (all six toes down and one lifted), random proposals come out safe."""
-    filt = SafetyFilter(env, s_mu=1.8, s_tau=1.2, min_normal_force=2.0)
+@pytest.mark.parametrize("solver", ["clarabel", pytest.param("generated", marks=pytest.mark.skipif(
+    compiler() is None or importlib.util.find_spec("qocogen") is None, reason="no qocogen or C compiler"))])
+def test_filtered_random_proposals_are_safe_along_an_expert_episode(env, rng, solver):
+    """At stances the expert visits (all six toes down and one lifted), random proposals come out safe,
+    with either solver."""
+    filt = SafetyFilter(env, s_mu=1.8, s_tau=1.2, min_normal_force=2.0, solver=solver)
     filt.reset(seed=3)
     base = env.unwrapped
     checked, lifted_seen = 0, False
@@ -63,6 +69,7 @@ def test_filtered_random_proposals_are_safe_along_an_expert_episode(env, rng):
             break
     assert checked >= 10
     assert lifted_seen, "the check never met a stance with a lifted leg"
+    assert filt.projector.solver == solver
 
 
 def test_every_stance_toe_is_loaded_where_that_is_safe_else_the_lower_floor_holds(env, rng):
