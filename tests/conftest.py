@@ -15,3 +15,11 @@ def local_ray():
         ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def generated_solver_cache(tmp_path_factory):
+    """The generated solvers the tests build go to a directory of the session, not the user's cache."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("TWOWALL_SOLVER_CACHE", str(tmp_path_factory.mktemp("qoco-cache")))
+        yield

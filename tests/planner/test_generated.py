@@ -13,12 +13,6 @@ pytest.importorskip("qocogen")
 needs_compiler = pytest.mark.skipif(compiler() is None, reason="no C compiler to build the generated solver")
 
 
-@pytest.fixture(autouse=True)
-def solver_cache(tmp_path_factory, monkeypatch):
-    """One cache for this module's solvers, outside the user's."""
-    monkeypatch.setenv("TWOWALL_SOLVER_CACHE", str(tmp_path_factory.getbasetemp() / "qoco-cache"))
-
-
 @needs_compiler
 def test_a_generated_solver_finds_clarabels_optimum_on_its_pattern(rng):
     """min ||x - t||^2 over {sum x = 1, x >= 0, ||(x1, x2)|| <= x0} for random t: the generated
