@@ -29,6 +29,8 @@ class EnvConfig:
         action_mode: ``"forces"``, ``"residual"`` or ``"internal"`` (``climb_env.EnvSettings``).
         expert_knowledge: what the expert and the filter know of a randomised episode,
             ``"nominal"`` (a baseline) or ``"privileged"`` (an upper bound).
+        projection_solver: how the expert's and the filter's projections are solved,
+            ``"clarabel"`` or ``"generated"`` (``climb_env.EnvSettings``).
     """
 
     scenario: str = "steps"
@@ -41,6 +43,7 @@ class EnvConfig:
     rounds: int | None = None
     action_mode: str = "forces"
     expert_knowledge: str = "nominal"
+    projection_solver: str = "clarabel"
 
     def __post_init__(self) -> None:
         if self.s_mu < 1 or self.s_tau < 1:
@@ -60,7 +63,7 @@ def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
 
     kwargs = {"scenario": config.scenario, "mu": config.mu, "randomize": config.randomize,
               "render_mode": render_mode, "action_mode": config.action_mode,
-              "expert_knowledge": config.expert_knowledge}
+              "expert_knowledge": config.expert_knowledge, "projection_solver": config.projection_solver}
     if config.rounds is not None:
         kwargs["plan"] = shipped_plan(config.scenario).first_rounds(config.rounds)
     if config.max_episode_steps is not None:

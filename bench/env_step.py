@@ -30,6 +30,7 @@ alike); the last line is the ratio of the medians. The candidate is the environm
     python bench/env_step.py [--samples 300] [--substeps 8] [--env-steps 1500]
                              [--fast-substeps 8] [--fast-solver-iterations 50]
                              [--fast-friction-anchor | --no-fast-friction-anchor]
+                             [--projection-solver clarabel|generated]
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ import pybullet as pb
 
 from climb_env import EnvSettings
 from climb_env.sim import ClimbSim
-from planner import LEFT_LEGS, ForcePlanner, Hexapod, Stance, scenarios
+from planner import LEFT_LEGS, PROJECTION_SOLVERS, ForcePlanner, Hexapod, Stance, scenarios
 
 
 def braced_stance(terrain, hexapod: Hexapod) -> Stance:
@@ -72,6 +73,8 @@ def main() -> None:
     parser.add_argument("--fast-friction-anchor", action=argparse.BooleanOptionalAction,
                         default=defaults.friction_anchor,
                         help="the candidate's toe friction anchor (part 3; default: the environment's)")
+    parser.add_argument("--projection-solver", choices=PROJECTION_SOLVERS, default=defaults.projection_solver,
+                        help="how the expert's projection is solved (part 2; default: the environment's)")
     args = parser.parse_args()
 
     hexapod = Hexapod()
@@ -139,13 +142,13 @@ def main() -> None:
         print(f"{name:44s} {1e3 * median:8.3f} {1 / median:8.0f} {median / bare_time:7.2f}")
     print("target: control step <= 1.30 x bare")
     print()
-    bench_env(args.env_steps, args.substeps)
+    bench_env(args.env_steps, args.substeps, args.projection_solver)
     print()
     bench_reference(args.env_steps, args.fast_substeps, args.fast_solver_iterations,
                     args.fast_friction_anchor)
 
 
-def bench_env(n_steps: int, substeps: int) -> None:
+def bench_env(n_steps: int, substeps: int, projection_solver: str = "clarabel") -> None:
     """Part 2 of the module docstring."""
     from climb_env import TwoWallClimbEnv
 
@@ -158,7 +161,8 @@ def bench_env(n_steps: int, substeps: int) -> None:
         bare_time[0] += time.perf_counter() - start
         return result
 
-    env = TwoWallClimbEnv("steps", substeps=substeps, control_hz=240.0 / substeps)
+    env = TwoWallClimbEnv("steps", substeps=substeps, control_hz=240.0 / substeps,
+                          projection_solver=projection_solver)
     env.reset(seed=0)
     n_steps = min(n_steps, env.controller.n_steps - 1)
     for _ in range(n_steps):  # untimed: fills the controller's kinematics cache
@@ -182,8 +186,8 @@ def bench_env(n_steps: int, substeps: int) -> None:
         pb.stepSimulation = original
     env.close()
     step, bare, expert = (np.median(t) for t in (step_times, bare_times, expert_times))
-    print(f"TwoWallClimb-v0 'steps', expert actions, {len(step_times)} steps, {substeps} substeps "
-          f"(median per step)")
+    print(f"TwoWallClimb-v0 'steps', expert actions, {len(step_times)} steps, {substeps} substeps, "
+          f"the expert's projection by {projection_solver} (median per step)")
     print(f"{'variant':44s} {'ms/step':>8s} {'steps/s':>8s} {'x bare':>7s}")
     rows = ((f"bare stepSimulation x{substeps} inside env.step", bare),
             ("env.step (PD, contacts, observation, reward)", step),

@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 from climb_env import SafetyFilter  # importing climb_env registers TwoWallClimb-v0
-from planner.force.projection import SOLVERS
+from planner import PROJECTION_SOLVERS
 
 
 def run(scenario: str, steps: int, noise: float | None, seed: int = 0, solver: str = "clarabel",
@@ -59,13 +59,14 @@ def main() -> None:
     parser.add_argument("--scenario", default="steps")
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--noise", type=float, default=0.2, help="std of the noise on the unsafe proposals")
-    parser.add_argument("--solvers", default=",".join(SOLVERS),
-                        help=f"the projection's solvers to time, comma-separated (of {', '.join(SOLVERS)})")
+    parser.add_argument("--solvers", default=",".join(PROJECTION_SOLVERS),
+                        help="the projection's solvers to time, comma-separated (of "
+                             f"{', '.join(PROJECTION_SOLVERS)})")
     args = parser.parse_args()
     solvers = [name for name in args.solvers.split(",") if name]
-    unknown = sorted(set(solvers) - set(SOLVERS))
+    unknown = sorted(set(solvers) - set(PROJECTION_SOLVERS))
     if unknown:
-        parser.error(f"--solvers: unknown {unknown}; choose from {', '.join(SOLVERS)}")
+        parser.error(f"--solvers: unknown {unknown}; choose from {', '.join(PROJECTION_SOLVERS)}")
     print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     bare = run(args.scenario, args.steps, None)
     print(f"scenario {args.scenario}, {args.steps} steps per run (medians)")

@@ -116,9 +116,9 @@ class SafetyFilter(gym.ActionWrapper):
             of a loaded toe's realisation error vector over the last second).
         realised_s_mu: the friction safety factor every force within that radius of the command keeps
             (>= 1; 1: the cone itself, no slip).
-        solver: how the projection is solved, one of :data:`planner.force.projection.SOLVERS`
-            (``"generated"``: a QOCO solver generated and compiled for it on first use, Clarabel
-            where it cannot be built).
+        solver: how the projection is solved, one of :data:`planner.PROJECTION_SOLVERS` (None: the
+            environment's ``projection_solver``, ``"clarabel"`` by default; ``"generated"``: a QOCO
+            solver generated and compiled for it on first use, Clarabel where it cannot be built).
     """
 
     def __init__(self, env: gym.Env, s_mu: float = DEFAULT_S_MU, s_tau: float = 1.0,
@@ -126,7 +126,7 @@ class SafetyFilter(gym.ActionWrapper):
                  max_force_change: float | None = None,
                  loaded_min_normal_force: float | None = None,
                  realisation_error: float | str | None = None, realised_s_mu: float = 1.3,
-                 solver: str = "clarabel") -> None:
+                 solver: str | None = None) -> None:
         super().__init__(env)
         base = env.unwrapped
         if loaded_min_normal_force is None and hasattr(base, "settings"):
@@ -172,6 +172,8 @@ class SafetyFilter(gym.ActionWrapper):
         window = max(1, round(REALISATION_WINDOW * hz))
         self._realised: collections.deque[float] = collections.deque(maxlen=window)
         self._last_error_vectors: np.ndarray | None = None  # "transient": the last read error vectors
+        if solver is None:
+            solver = base.settings.projection_solver if hasattr(base, "settings") else "clarabel"
         self.projector = ForceProjector(base.hexapod, solver)
         self._report: dict[str, Any] = {}
         self._interventions = 0

@@ -35,6 +35,7 @@ from planner.feasibility import FeasibilityGrid, feasibility_grid
 from planner.force import (
     DEFAULT_MIN_NORMAL_FORCE,
     DEFAULT_S_MU,
+    PROJECTION_SOLVERS,
     ForcePlanner,
     ForceProjector,
     ForceResult,
@@ -90,7 +91,8 @@ from planner.terrain import Box, ContactRegion, Terrain, scenarios
 __all__ = [
     "add_backend_arguments", "BACKENDS", "Backend", "backend_from", "parallel_map", "ray_available",
     "start_ray",
-    "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "FAMILIES", "LEFT_LEGS", "LEG_NAMES", "N_LEGS",
+    "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "PROJECTION_SOLVERS", "FAMILIES", "LEFT_LEGS",
+    "LEG_NAMES", "N_LEGS",
     "RIGHT_LEGS", "Box", "checked_array", "ClimbPlan", "contact_frames", "ContactRegion",
     "critical_friction", "equilibrium_matrix", "Family", "feasibility_grid", "FeasibilityGrid",
     "ForcePlanner",

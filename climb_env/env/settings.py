@@ -17,6 +17,7 @@ import numpy as np
 from climb_env.env.action_modes import ACTION_MODES
 from climb_env.errors import InvalidValueError
 from climb_env.gait import FOOTHOLD_MARGIN, GaitTiming
+from planner import PROJECTION_SOLVERS
 
 _NUMBER = (int, float, np.integer, np.floating)
 KNOWLEDGE = ("nominal", "payload", "privileged")
@@ -181,6 +182,14 @@ class EnvSettings:
     """Wall-time limit of a re-plan's posture search [s]: the best plan found by then (the current
     plan's regions from the measured state at least) is taken, its gap in ``info["replan"]``."""
 
+    projection_solver: str = "clarabel"
+    """How the expert's and the safety filter's projections onto the safe set are solved
+    (:data:`planner.PROJECTION_SOLVERS`): ``"clarabel"``, or ``"generated"``, a QOCO solver
+    generated and compiled for each projection's sparsity pattern on first use (qocogen and a C
+    compiler; Clarabel where it cannot be built): 130-150 µs a solve against Clarabel's 250-350,
+    the forces within 0.002 N of Clarabel's but not bit for bit, which is why the studies' default
+    stays Clarabel (docs/ARCHITECTURE.md, Solvers)."""
+
     expert_knowledge: str = "nominal"
     """What the expert and the safety filter know of a randomised episode: ``"nominal"`` (the walls'
     mu the environment was made with, the plan's payload and the servos' nominal gains: what a robot
@@ -260,6 +269,9 @@ class EnvSettings:
         if self.expert_knowledge not in KNOWLEDGE:
             raise InvalidValueError("EnvSettings.expert_knowledge", self.expert_knowledge,
                                     f"be one of {', '.join(map(repr, KNOWLEDGE))}")
+        if self.projection_solver not in PROJECTION_SOLVERS:
+            raise InvalidValueError("EnvSettings.projection_solver", self.projection_solver,
+                                    f"be one of {', '.join(map(repr, PROJECTION_SOLVERS))}")
         if self.replan not in REPLAN:
             raise InvalidValueError("EnvSettings.replan", self.replan,
                                     f"be one of {', '.join(map(repr, REPLAN))}")

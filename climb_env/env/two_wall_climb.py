@@ -151,7 +151,7 @@ class TwoWallClimbEnv(gym.Env):
             (loaded, dataclasses.replace(within_box, preferred_normal_force=None))))
         """The expert's force planners: the plan's force problem within the action's box, first with
         every stance toe's normal force in the plan's band, then (where that is infeasible) without."""
-        self.expert_projector = ForceProjector(self.hexapod)
+        self.expert_projector = ForceProjector(self.hexapod, settings.projection_solver)
         """The expert's projection onto those planners' feasible sets (its own: a shared one's
         re-used problems make the last bits of a solution depend on what it solved before)."""
         self.sim = ClimbSim(self.terrain, plan.params,

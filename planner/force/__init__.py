@@ -5,6 +5,7 @@ safe forces to proposed ones), plus a readable cvxpy oracle of both."""
 from planner.force.planner import DEFAULT_S_MU, ForcePlanner, ForceResult, ForceSettings
 from planner.force.projection import (
     DEFAULT_MIN_NORMAL_FORCE,
+    PROJECTION_SOLVERS,
     ForceProjector,
     ProjectionResult,
     project_forces,
@@ -12,7 +13,8 @@ from planner.force.projection import (
 from planner.force.rows import ContactRows, ForceBox, StanceMatrices, equilibrium_matrix
 
 __all__ = [
-    "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "ContactRows", "ForceBox", "ForcePlanner",
+    "DEFAULT_MIN_NORMAL_FORCE", "DEFAULT_S_MU", "PROJECTION_SOLVERS", "ContactRows", "ForceBox",
+    "ForcePlanner",
     "ForceProjector", "ForceResult", "ForceSettings", "ProjectionResult", "StanceMatrices",
     "equilibrium_matrix", "project_forces",
 ]

@@ -96,7 +96,7 @@ class ProjectionResult:
     realisation_bound_met: bool = True
 
 
-SOLVERS = ("clarabel", "generated")
+PROJECTION_SOLVERS = ("clarabel", "generated")
 """How :class:`ForceProjector` solves a projection: ``"clarabel"``, by Clarabel; ``"generated"``,
 by a QOCO solver generated for its sparsity pattern (:mod:`planner.generated`), and by Clarabel
 where that one does not solve it (QOCO detects no infeasibility: Clarabel says why)."""
@@ -126,13 +126,13 @@ class ForceProjector:
 
     Args:
         hexapod: the robot (default: the paper's).
-        solver: one of :data:`SOLVERS`; ``"generated"`` falls back to ``"clarabel"`` with a warning
+        solver: one of :data:`PROJECTION_SOLVERS`; ``"generated"`` falls back to ``"clarabel"`` with a warning
             where the generated solver cannot be built (no qocogen, no C compiler).
     """
 
     def __init__(self, hexapod: Hexapod | None = None, solver: str = "clarabel") -> None:
-        if solver not in SOLVERS:
-            raise InvalidInputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if solver not in PROJECTION_SOLVERS:
+            raise InvalidInputError(f"solver must be one of {PROJECTION_SOLVERS}, got {solver!r}")
         self.hexapod = hexapod if hexapod is not None else Hexapod()
         self.solver = solver
         self._projections: dict[tuple, _Problems] = {}  # by (mask, box, rate bound, realisation)

@@ -1,14 +1,17 @@
 """Facts about TwoWallClimb-v0: the spaces follow the contract, the expert climbs, zero forces fall."""
 
 
+import importlib.util
+
 import gymnasium as gym
 import numpy as np
 import pybullet as pb
 import pytest
 
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
-from climb_env import OBS_SIZE, REWARD_TERMS, InvalidValueError, TwoWallClimbEnv
+from climb_env import OBS_SIZE, REWARD_TERMS, InvalidValueError, SafetyFilter, TwoWallClimbEnv
 from planner import PostureSettings, Stance, StanceMatrices, plan_climb, scenarios, terrain_suite
+from planner.generated import compiler
 
 
 def run_expert(env, max_steps: int = 100_000) -> dict:
@@ -298,6 +301,31 @@ def test_the_measured_stance_is_the_checked_one_read_once_per_step_and_knowledge
         env.step(env.expert_action())
         assert env.measured_stance() is not stance
     env.close()
+
+
+@pytest.mark.skipif(compiler() is None or importlib.util.find_spec("qocogen") is None,
+                    reason="no qocogen or C compiler for the generated solver")
+def test_the_generated_projection_solver_gives_the_experts_forces_and_is_the_filters_default():
+    """``projection_solver="generated"``: along the steps climb the expert's forces are those of the
+    Clarabel environment at the same stance within 0.01 N (the two environments step in lockstep on
+    the Clarabel expert's actions), and a SafetyFilter on it solves with the generated solver."""
+    generated, reference = (TwoWallClimbEnv("steps", projection_solver=name)
+                            for name in ("generated", "clarabel"))
+    for env in (generated, reference):
+        env.reset(seed=0)
+    for _ in range(150):
+        np.testing.assert_allclose(generated.expert_world_forces(), reference.expert_world_forces(),
+                                   atol=1e-2)
+        action = reference.expert_action()
+        generated.step(action)
+        reference.step(action)
+    assert generated.expert_projector.solver == "generated"
+    assert SafetyFilter(generated).projector.solver == "generated"
+    assert SafetyFilter(reference).projector.solver == "clarabel"
+    with pytest.raises(InvalidValueError, match="projection_solver"):
+        TwoWallClimbEnv("steps", projection_solver="cvxpy")
+    for env in (generated, reference):
+        env.close()
 
 
 def test_a_privileged_teachers_forces_carry_the_drawn_payload_in_a_nominal_environment():
