@@ -103,3 +103,29 @@ def test_an_unwritable_cache_says_where_to_point_it_and_the_projection_keeps_cla
     with pytest.warns(UserWarning, match="TWOWALL_SOLVER_CACHE"):
         result = projector.project(nominal_stance(hexapod), np.zeros((6, 3)))
     assert result.feasible and projector.solver == "clarabel"
+
+
+def test_build_solvers_without_a_compiler_says_so_and_fails(tmp_path, monkeypatch, capsys):
+    from planner.__main__ import main
+
+    monkeypatch.setenv("TWOWALL_SOLVER_CACHE", str(tmp_path / "empty"))
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.delenv("CC", raising=False)
+    assert main(["build-solvers"]) == 1
+    assert "C compiler" in capsys.readouterr().err
+
+
+@needs_compiler
+def test_build_solvers_builds_each_of_the_filters_layouts_once(tmp_path, monkeypatch):
+    """Three stance legs only (the command builds 3 to 6): the four layouts (with and without the
+    rate bound and the realisation margin) are four libraries, and building again adds none."""
+    from planner.force.projection import build_generated_solvers
+
+    monkeypatch.setenv("TWOWALL_SOLVER_CACHE", str(tmp_path / "cache"))
+    assert build_generated_solvers(stance_legs=[3]) == 4
+    built = sorted((tmp_path / "cache").glob("*/*.so"))
+    assert len(built) == 4
+    stamps = [path.stat().st_mtime_ns for path in built]
+    assert build_generated_solvers(stance_legs=[3]) == 4
+    assert sorted((tmp_path / "cache").glob("*/*.so")) == built
+    assert [path.stat().st_mtime_ns for path in built] == stamps
