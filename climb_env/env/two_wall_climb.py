@@ -416,15 +416,17 @@ class TwoWallClimbEnv(gym.Env):
         randomised reset drew; ``"privileged"``: the drawn ones; ``"payload"``: the drawn payload on
         the nominal walls) and, with
         ``acceleration_feedforward``, the planned body's acceleration (its inertial load ``m a``
-        joins gravity's)."""
+        joins gravity's). One object per step and knowledge, shared by every caller: do not change
+        its arrays."""
         self._require_reset()
         knowledge = self._knowledge(knowledge)
         # one stance per readout, step, plan and knowledge: the expert, an action's residual and the
         # safety filter all read it in the same control step (and its derived matrices with it)
-        key = (self._readout, self._step, self.controller)
         cached = self._stance_cache.get(knowledge)
-        if cached is not None and all(a is b for a, b in zip(cached[0], key)):
+        if (cached is not None and cached[0][0] is self._readout and cached[0][1] == self._step
+                and cached[0][2] is self.controller):
             return cached[1]
+        key = (self._readout, self._step, self.controller)
         reading, upcoming = self._readout, self._upcoming()
         body = reading.body
         acceleration = (self.controller.planned_acceleration(upcoming.step)

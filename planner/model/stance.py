@@ -119,8 +119,8 @@ class Stance:
         """A stance from arrays already in the form the checks give them (float arrays of the
         fields' shapes, finite; unit normals (:func:`unit_normals`); a bool mask of three legs or
         more; mu (6,) positive), neither checked nor copied: for data its caller has produced and
-        checked, at every control step (the environment's measured stance: the checks cost
-        0.1-0.3 ms there, more than the safety filter's solve). ``frames``: the normals'
+        checked, at every control step (the environment's measured stance: the checks and
+        copies cost about 0.08 ms there, 30 numpy calls). ``frames``: the normals'
         :func:`contact_frames`, where the caller has them. The caller must not change the arrays
         afterwards."""
         stance = object.__new__(cls)
