@@ -221,6 +221,16 @@ class EnvSettings:
     forces (else it solves with the plan's own f_min). The paper's optimum often leaves a stance
     toe at 0-5 N; realised, such a toe carries a few newtons with a tangential force of the same
     size, and its measured S_mu drops to 1.1 on plans made at 1.8."""
+    expert_realisation_margin: float = 0.0
+    """A realisation margin in the expert's projections [N]: every force within this distance of a
+    stance toe's commanded one keeps S_mu >= ``expert_realised_s_mu`` (a second cone per toe,
+    :meth:`planner.ForceProjector.project`), dropped where it and the safe set do not meet. It
+    matters on lightly loaded toes, where the plan leaves one below the 20 N floor: on the held-out
+    ``obstacle-5`` of ``terrain_suite(5)`` at its mu_min 0.6 a toe commanded 4 N realised 6 N with
+    3.2 N along the wall (S_mu 1.12); with 3 N it kept 1.59 and no climb of that suite got worse
+    (2026-12-22). 0 (the default): none, as every study here was measured."""
+    expert_realised_s_mu: float = 1.3
+    """The safety factor the realisation margin keeps (the margin study's pass mark)."""
     expert_max_normal_force: float = 120.0
     """Largest normal force the expert asks of a stance toe [N] where the force planner finds such
     forces (else up to ``normal_force_range[1]``). The paper's objective trades normal force for
@@ -295,6 +305,8 @@ class EnvSettings:
                 ("internal_scale", lambda x: x > 0, "be positive [N]"),
                 ("expert_min_normal_force", lambda x: 0 <= x <= high,
                  f"be in [0, normal_force_range[1] = {high}] [N]"),
+                ("expert_realisation_margin", lambda x: x >= 0, "be a non-negative force [N] (0: none)"),
+                ("expert_realised_s_mu", lambda x: x >= 1, "be a safety factor >= 1"),
                 ("expert_max_normal_force", lambda x: x > 0 and self.expert_min_normal_force <= x,
                  f"be positive and at least expert_min_normal_force = {self.expert_min_normal_force} [N]"),
                 ("progress_reward", lambda x: x >= 0, "be non-negative"),

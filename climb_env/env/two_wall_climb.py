@@ -541,24 +541,27 @@ class TwoWallClimbEnv(gym.Env):
         the last planner's optimum.
         Switching straight to another optimum moves a toe's force by up to 70 N in one step (the
         obstacle climb under randomisation): a neighbour unloads, lifts off and slides.
+        Both projections keep ``expert_realised_s_mu`` for every force within
+        ``expert_realisation_margin`` of each toe's (where that and the safe set meet).
         """
         first, *others = self.expert_planners
-        plan = self.controller.plan
-        if self.settings.expert_tracks_plan and np.array_equal(plan.in_stance[instant], stance.in_stance):
+        plan, s = self.controller.plan, self.settings
+        margin = {"realisation_error": s.expert_realisation_margin, "realised_s_mu": s.expert_realised_s_mu}
+        if s.expert_tracks_plan and np.array_equal(plan.in_stance[instant], stance.in_stance):
             loaded = first.settings
             nearest = self.expert_projector.project(
                 stance, plan.forces[instant], loaded.s_mu, loaded.min_s_tau,
-                loaded.min_normal_force, loaded.max_normal_force, loaded.max_tangent_force)
+                loaded.min_normal_force, loaded.max_normal_force, loaded.max_tangent_force, **margin)
             if nearest.feasible:
                 return nearest.forces
         result = first.solve(stance)
         if result.found:
             return result.forces
-        if reference is not None and self.settings.expert_continuity:
+        if reference is not None and s.expert_continuity:
             safe = others[-1].settings if others else first.settings
             nearest = self.expert_projector.project(stance, reference, safe.s_mu, safe.min_s_tau,
                                                     safe.min_normal_force, safe.max_normal_force,
-                                                    safe.max_tangent_force)
+                                                    safe.max_tangent_force, **margin)
             return nearest.forces if nearest.feasible else None
         for planner in others:
             result = planner.solve(stance)

@@ -110,6 +110,41 @@ def test_a_landing_toe_keeps_the_margin_when_the_swing_follows_the_turned_body()
     assert uncorrected.min_s_mu < TARGET_S_MU, "the case no longer needs the correction: find another"
 
 
+def test_a_lightly_loaded_toe_keeps_the_margin_with_the_experts_realisation_margin():
+    """The held-out obstacle of ``terrain_suite(5)`` at its mu_min (0.6): the plan leaves a stance toe
+    at 4 N (the 20 N floor infeasible there), which realised slid to S_mu 1.12; with the expert's
+    realisation margin of 3 N the expert climbs and every loaded toe keeps S_mu >= 1.3."""
+    entry = next(e for e in terrain_suite(5) if e.name == "obstacle-5")
+    plan, mu = _lowest_feasible(entry)
+    kept = expert_climb(plan, mu, expert_realisation_margin=3.0)
+    assert kept.climbed and kept.min_s_mu >= TARGET_S_MU, kept
+    plain = expert_climb(plan, mu)
+    assert plain.min_s_mu < TARGET_S_MU, "the case no longer needs the margin: find another"
+
+
+@pytest.mark.parametrize("scenario", ["steps", "obstacle"])
+def test_the_experts_realisation_margin_keeps_every_force_near_each_command_in_the_realised_cone(scenario):
+    """``expert_realisation_margin=5``: at every one of 600 steps every stance toe's commanded force
+    keeps S_mu >= 1.3 for any force within 5 N of it (the ball inside the cone shrunk by 1.3); the
+    same climb without the margin breaks that on some steps (so the margin is what keeps it)."""
+    def slack(stance, forces):  # (mu / 1.3) f_n - ||f_t|| - 5 sqrt(1 + (mu / 1.3)^2), per stance toe
+        legs = stance.legs
+        normal = np.einsum("ij,ij->i", forces[legs], stance.normals[legs])
+        tangential = np.linalg.norm(forces[legs] - normal[:, None] * stance.normals[legs], axis=1)
+        slope = stance.mu[legs] / 1.3
+        return slope * normal - tangential - 5.0 * np.hypot(1.0, slope)
+
+    broken = {}
+    for radius in (5.0, 0.0):
+        env = TwoWallClimbEnv(scenario, expert_realisation_margin=radius)
+        env.reset(seed=0)
+        broken[radius] = 0
+        for _ in range(600):
+            broken[radius] += slack(env.measured_stance(), env.expert_world_forces()).min() < -1e-4
+            env.step(env.expert_action())
+        env.close()
+    assert broken[5.0] == 0 and broken[0.0] > 0, broken
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SUITE))
 def test_the_expert_keeps_the_margin_on_every_suite_terrain(name):
