@@ -28,7 +28,8 @@ class EnvConfig:
             whose success is reachable in a few hundred steps); None for the whole plan.
         action_mode: ``"forces"``, ``"residual"`` or ``"internal"`` (``climb_env.EnvSettings``).
         expert_knowledge: what the expert and the filter know of a randomised episode,
-            ``"nominal"`` (a baseline) or ``"privileged"`` (an upper bound).
+            ``"nominal"`` (a baseline), ``"payload"`` (the drawn payload on the nominal walls) or
+            ``"privileged"`` (an upper bound).
         projection_solver: how the expert's and the filter's projections are solved,
             ``"clarabel"`` or ``"generated"`` (``climb_env.EnvSettings``).
     """

@@ -154,7 +154,7 @@ class ContactRows:
         self.extra_cols = np.arange(3 * n, self.nx)
         k, r, c = np.meshgrid(np.arange(n), np.arange(3), np.arange(3), indexing="ij")
         self._block_rows, self._block_cols = (3 * k + r).ravel(), (3 * k + c).ravel()
-        # fill()'s index arrays, built once: it runs at every safety-filter and force-planner call
+        # the rows' index arrays, built once: fill() runs at every safety-filter and force-planner call
         self._upper_blocks, self._lower_blocks = 6 + self._block_rows, 6 + 3 * n + self._block_rows
         self._normal_columns, self._force_columns = 3 * np.arange(n), np.arange(3 * n)
 
@@ -169,10 +169,10 @@ class ContactRows:
         n = self.n
         pattern = np.zeros((self.m, self.nx), dtype=bool)
         pattern[self.equilibrium, :3 * n] = True
-        pattern[6 + self._block_rows, self._block_cols] = True
-        pattern[6 + 3 * n + self._block_rows, self._block_cols] = True
-        pattern[self.normal, 3 * np.arange(n)] = True
-        pattern[self.cone, np.arange(3 * n)] = True
+        pattern[self._upper_blocks, self._block_cols] = True
+        pattern[self._lower_blocks, self._block_cols] = True
+        pattern[self.normal, self._normal_columns] = True
+        pattern[self.cone, self._force_columns] = True
         pattern[self.offset_cone, np.arange(len(self.offset_cone))] = True
         return pattern
 

@@ -35,11 +35,10 @@ def test_a_generated_solver_finds_clarabels_optimum_on_its_pattern(rng):
 
 @needs_compiler
 @pytest.mark.parametrize("lifted", [None, 2])
-def test_the_generated_projection_is_clarabels_within_the_bounds_left_out_of_its_core(rng, lifted):
-    """ForceProjector(solver="generated") solves the core (equilibrium, floor, cones) in C and the
-    whole problem where the core's optimum breaks a torque bound or the force box: on proposals
-    that do both (a 60 N box, a torque limit within reach at S_tau = 2.5) its forces are
-    Clarabel's and every bound holds."""
+def test_the_generated_projection_is_clarabels_where_the_torque_bound_and_the_box_bind(rng, lifted):
+    """ForceProjector(solver="generated") solves the whole projection in C: on proposals that make
+    the torque bound or the force box bind (a 60 N box, a torque limit within reach at S_tau = 2.5),
+    with six and with five stance legs, its forces are Clarabel's and every bound holds."""
     hexapod = Hexapod()
     mask = np.ones(6, bool)
     if lifted is not None:
@@ -58,7 +57,7 @@ def test_the_generated_projection_is_clarabels_within_the_bounds_left_out_of_its
             normal = np.einsum("ij,ij->i", result.forces, stance.normals)[stance.legs]
             assert normal.max() <= 60.0 * (1 + 1e-6) and normal.min() >= 2.0 * (1 - 1e-6)
             active += result.s_tau < 2.5 * 1.001 or normal.max() > 60.0 * 0.999
-    assert active >= 3, "the proposals never made a left-out bound bind"
+    assert active >= 3, "the proposals never made the torque bound or the box bind"
 
 
 @needs_compiler
