@@ -123,6 +123,7 @@ class NodeSolver:
             self.settings.presolve_enable = False   # presolve would change the rows between nodes
             self.solver = clarabel.DefaultSolver(self.P_free, self.q_free, self.A, b, self.cones,
                                                  self.settings)
+            self._sent = (self.A.data.copy(), b.copy())   # the data the solver holds
             if not self.solver.is_data_update_allowed():
                 self.fixed_structure = False
             else:
@@ -308,7 +309,11 @@ class NodeSolver:
             if self.infeasible:
                 return None
             vals, b = self._update_data(allowed)
-            self.solver.update(A=vals, b=b)
+            # only the entries that differ from the last node's: a full update of A costs
+            # ~0.7 ms, most of a node's set-up, and successive nodes differ in a few toes' hulls
+            changed_a, changed_b = np.flatnonzero(vals != self._sent[0]), np.flatnonzero(b != self._sent[1])
+            self.solver.update(A=(changed_a, vals[changed_a]), b=(changed_b, b[changed_b]))
+            self._sent = (vals, b)
             solution = self.solver.solve()
             self.solves += 1
             if status_of(str(solution.status)) is not Status.OPTIMAL:
@@ -425,8 +430,9 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     at the root, and at every child where clearance rows couple the toes through the body) removes
     the regions the node's rows rule out and drops a child it proves infeasible before any solve;
     a subproblem reached again by fixing in another order is skipped. A child is queued with its
-    parent's relaxation value plus the cost's growth over its toe's least move onto its region
-    (:class:`~planner.posture.growth.ToeGrowth`): best-first never solves a child that this bound
+    parent's relaxation value plus the cost's least growth over the choices it fixes (each toe's
+    move onto its region, and onto that region's clearance rows, which the child makes exact:
+    :class:`~planner.posture.growth.ToeGrowth`): best-first never solves a child that this bound
     already puts above the plan. A plan is found when a node's relaxed toes all lie in allowed
     regions (its relaxation is then exact). Proven: the search stops when the best open bound is
     within ``rel_gap`` of the plan.
@@ -439,7 +445,11 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     regions the toes are not on); it is then branched on the most spread weights.
 
     What it costs on the obstacle scenario, 8 rounds (48 binaries): 17 node solves of ~5 ms each;
-    at 12 rounds (120 binaries) 103 of ~8-10 ms (174 before the propagation and the growth bound).
+    at 12 rounds (120 binaries) 103 of ~8-10 ms (174 before the propagation and the toe's growth
+    bound; the suite's obstacles 12 % fewer with the clearance rows' growth). Even with the optimum
+    as the first incumbent (a warm start from the plan itself) the obstacles need as many
+    relaxations: every one solved is a child of a node below the optimum, so a primal heuristic
+    would not shorten the search, only a tighter bound would.
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
     """
@@ -535,11 +545,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             worst = solver.spread_key(extra, allowed) if cost - bound > rel_gap * abs(cost) else None
             if worst is None:
                 continue
-        toe = x[form.toe_index(*worst)]
         for r in sorted(allowed[worst]):
-            # the child's relaxation costs at least the node's plus the least growth of its toe's
-            # move onto region r (0.99: a margin for the node's solve tolerance)
-            child_bound = max(bound, node_value + 0.99 * growth.least_growth(worst, toe, r))
             child = dict(allowed)
             child[worst] = frozenset([r])
             if not propagate(form, child, boxes, *worst):
@@ -554,8 +560,15 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
             if signature in seen:   # the same subproblem, reached by fixing in another order
                 continue
             seen.add(signature)
+            # the child's relaxation costs at least the node's plus the growth of the move onto
+            # the worst of the choices it fixes (0.99: a margin for the node's solve tolerance)
+            fixed = [(key, next(iter(child[key]))) for key in keys
+                     if len(child[key]) == 1 and len(allowed[key]) > 1]
+            least = max((max(growth.least_growth(key, x[form.toe_index(*key)], region),
+                              growth.least_clearance_growth(x, (*key, region)))
+                         for key, region in fixed), default=0.0)
             counter += 1
-            heapq.heappush(queue, (child_bound, counter, child, None, child_bounds))
+            heapq.heappush(queue, (max(bound, node_value + 0.99 * least), counter, child, None, child_bounds))
     if best[1] is None:
         if timed_out:
             return not_found_plan(form, Status.TIME_LIMIT, "the branch-and-bound found no plan within "

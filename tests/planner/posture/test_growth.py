@@ -68,3 +68,26 @@ def test_the_growth_is_the_least_eigenvalue_of_the_toes_schur_complement():
     schur = dense[np.ix_(toe, toe)] - dense[np.ix_(toe, rest)] @ np.linalg.solve(
         dense[np.ix_(rest, rest)], dense[np.ix_(rest, toe)])
     assert growth.growth[key] == pytest.approx(np.linalg.eigvalsh(schur)[0], rel=1e-8)
+
+
+def test_a_child_costs_at_least_its_parent_plus_the_growth_onto_its_clearance_rows():
+    """On the obstacle, fixing a toe's region makes that region's clearance rows exact (the body and
+    the leg on the region's side of the obstacle): for a sample of the root's toes and every region,
+    the child's relaxation costs at least the root's plus ``least_clearance_growth``, and that bound
+    is above the toe's own growth on some children (whose toe already stands on the region)."""
+    form = PosturePlanner().formulation(*CASES["obstacle-3"])
+    solver = NodeSolver(form)
+    growth = ToeGrowth(form, solver.cost[0])
+    root = {key: frozenset(options) for key, options in form.candidates.items()}
+    parent, x, _ = solver.solve(root)
+    raised = 0
+    for key in [key for key in form.candidates if len(root[key]) > 1][::4]:
+        toe = x[form.toe_index(*key)]
+        for r in root[key]:
+            child = solver.solve({**root, key: frozenset([r])})
+            least = growth.least_clearance_growth(x, (*key, r))
+            if child is None:
+                continue
+            assert child[0] >= parent + 0.99 * least - 1e-6 * abs(parent), (key, form.regions[r].name)
+            raised += least > max(growth.least_growth(key, toe, r), 1e-6 * abs(parent))
+    assert raised >= 3
