@@ -98,6 +98,7 @@ class Preset:
 
 TEACHER_ROWS = (
     Row("planner (nominal)", "planner"),
+    Row("planner (estimated payload)", "planner", expert_knowledge="estimated"),
     Row("planner (privileged, upper bound)", "planner", expert_knowledge="privileged"),
     Row("dagger", "dagger"),
     Row("dagger residual (payload teacher)", "dagger", "residual", teacher="payload"),
@@ -112,8 +113,9 @@ PRESETS = {
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
 issue 13. ``"payload-teacher"`` is the whole climb of the angled walls under the same
 randomisation, where the nominal planner fails on 18 of its 100 draws (2026-12-21; those of the
-robustness study's 20 were each a heavy payload on servos softer than modelled): the planners,
-and DAgger taught by the nominal expert and, in the residual mode, by an expert that knows the
+robustness study's 20 were each a heavy payload on servos softer than modelled): the planners
+(nominal; weighing the payload from the measured contact forces, ``expert_knowledge="estimated"``;
+privileged), and DAgger taught by the nominal expert and, in the residual mode, by an expert that knows the
 drawn payload (the label the correction the payload asks for; the learner sees only its
 observations, which carry the measured contact forces, and so the payload's weight); 100
 episodes per row, so that intervals of rates 10 points apart near 90 % can part."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from climb_env.studies.robustness import AGENTS as ROBUST_AGENTS
 from planner import add_backend_arguments, backend_from, scenarios
 
 
@@ -143,7 +144,7 @@ def _realisation_error(text: str) -> float | str:
 
 
 def robustness(args: argparse.Namespace) -> int:
-    from climb_env.studies.robustness import AGENTS, robustness_study
+    from climb_env.studies.robustness import DEFAULT_AGENTS, robustness_study
 
     options = {name: value for name, value in (("max_force_change", args.max_force_change),
                                                ("loaded_min_normal_force", args.loaded_min_normal_force),
@@ -153,7 +154,8 @@ def robustness(args: argparse.Namespace) -> int:
     if options.get("realisation_error") == "none":
         options["realisation_error"] = None
     env_options = _settings(args, replan=args.replan)
-    study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, args.agent or AGENTS,
+    agents = args.agent or DEFAULT_AGENTS
+    study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, agents,
                              args.s_mu, backend=backend_from(args), filter_options=options,
                              env_options=env_options)
     folder = study.save(args.out)
@@ -217,8 +219,11 @@ def main(argv: list[str] | None = None) -> int:
     p_robust.add_argument("--scenario", action="append", choices=sorted(scenarios.BUILT_IN),
                           help="only this scenario (repeatable); default: all")
     p_robust.add_argument("--agent", action="append",
-                          choices=["privileged-expert", "nominal-expert", "random-in-filter"],
-                          help="only this agent (repeatable); default: all three")
+                          choices=list(ROBUST_AGENTS),
+                          help="only this agent (repeatable); default: the first three (the expert "
+                               "knowing the drawn parameters, only the nominal ones, the random agent "
+                               "in the filter); estimated-expert weighs its payload from the measured "
+                               "contact forces, payload-expert is told it")
     p_robust.add_argument("--seeds", type=int, default=20,
                           help="episodes per scenario and agent (seeds 0..N-1)")
     p_robust.add_argument("--s-mu", type=float, default=1.8, help="the safety filter's S_mu")

@@ -20,7 +20,7 @@ from climb_env.gait import FOOTHOLD_MARGIN, GaitTiming
 from planner import PROJECTION_SOLVERS
 
 _NUMBER = (int, float, np.integer, np.floating)
-KNOWLEDGE = ("nominal", "payload", "privileged")
+KNOWLEDGE = ("nominal", "payload", "privileged", "estimated")
 """The values of :attr:`EnvSettings.expert_knowledge`."""
 REPLAN = (None, "round")
 """The values of :attr:`EnvSettings.replan`."""
@@ -196,8 +196,15 @@ class EnvSettings:
     without friction or mass sensing knows, and what the S_mu margin is for) or ``"privileged"``
     (the drawn mu, payload and servo gains, the set-points computed through the latter as with
     ``known_servo_gains``: an upper bound, not a baseline) or ``"payload"`` (the drawn payload, the
-    nominal mu and gains: a robot that weighs what it carries, e.g. from its measured contact
-    forces). Without randomisation the three are the same."""
+    nominal mu and gains: a robot that weighs what it carries, told its weight) or ``"estimated"``
+    (the nominal mu and gains and the payload weighed online from the measured contact forces,
+    :class:`~climb_env.env.payload_estimate.PayloadEstimator`: that robot without the oracle).
+    Without randomisation the first three are the same, and ``"estimated"`` differs from them by
+    what the estimate is off."""
+
+    payload_estimate_time: float = 1.0
+    """The low-pass time constant of the ``"estimated"`` payload [s]: the contact forces' vertical
+    sum, less the robot's own weight, averaged over about this long."""
 
     # --- the action --------------------------------------------------------------------------
     action_mode: str = "forces"
@@ -317,6 +324,7 @@ class EnvSettings:
                 ("slip_load", lambda x: x >= 0, "be non-negative [N]"),
                 ("slip_cost", lambda x: x >= 0, "be non-negative [m]"),
                 ("max_drop", lambda x: x > 0, "be positive [m]"),
+                ("payload_estimate_time", lambda x: x > 0, "be a positive time constant [s]"),
                 ("max_tilt", lambda x: 0 < x <= math.pi, "be in (0, pi] [rad]"),
                 ("max_slip", lambda x: x > 0, "be positive [m]")):
             self._number(name, ok, requirement)

@@ -53,6 +53,7 @@ from gymnasium import spaces
 
 from climb_env.env.action_modes import InternalForces, action_size, bounded
 from climb_env.env.actions import ActionMapping
+from climb_env.env.payload_estimate import PayloadEstimator
 from climb_env.env.rewards import (
     ComPath,
     effort_term,
@@ -197,6 +198,8 @@ class TwoWallClimbEnv(gym.Env):
         self._slip = SlipTracker()
         self._footholds = MeasuredFootholds(settings.slip_load)
         self._tracking = ForceTracking(settings.force_tracking_gain, settings.force_tracking_limit)
+        self._payload_estimate = PayloadEstimator(plan.params.mass, plan.params.gravity,
+                                                  1.0 / settings.control_hz, settings.payload_estimate_time)
         self._turn = (TurnFilter(settings.swing_turn_time_constant, 1.0 / settings.control_hz)
                       if settings.swing_rotation_correction else None)
 
@@ -306,6 +309,7 @@ class TwoWallClimbEnv(gym.Env):
         self._slip.reset(toes.ravel().tolist())
         self._footholds.reset(toes)
         self._tracking.reset()
+        self._payload_estimate.reset(self._nominal_payload)
         if self._turn is not None:
             self._turn.reset()
         self._read()
@@ -406,6 +410,8 @@ class TwoWallClimbEnv(gym.Env):
             return self._mu, self._payload
         if knowledge == "payload":
             return self._nominal_mu, self._payload
+        if knowledge == "estimated":
+            return self._nominal_mu, self._payload_estimate.payload
         return self._nominal_mu, self._nominal_payload
 
     def measured_stance(self, knowledge: str | None = None) -> Stance:
@@ -676,6 +682,7 @@ class TwoWallClimbEnv(gym.Env):
             return self._ended("physics: the simulator returned a non-finite state")
         self._footholds.update(command.swing_leg, command.phase, command.in_stance,
                                self._readout.toe_positions, self._normal)
+        self._payload_estimate.update(self._readout.contacts.forces)
         self._tracking.update(self.controller.last_forces, self._readout.contacts.forces,
                               command.in_stance & before.in_stance & self._readout.contacts.in_contact)
         loaded = loaded_legs(command.in_stance.tolist(), self._normal, self.settings.slip_load)

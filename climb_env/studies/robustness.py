@@ -35,7 +35,11 @@ from planner import DEFAULT_S_MU, Backend, parallel_map, replan_forces
 RANDOMIZATION = Randomization()
 """The randomisation of the study: the environment's default ranges (mu 0.6-1.2, payload 0-3 kg,
 servo stiffness ±20 %, wall gap ±1 cm)."""
-AGENTS = ("privileged-expert", "nominal-expert", "random-in-filter")
+AGENTS = ("privileged-expert", "nominal-expert", "random-in-filter", "estimated-expert", "payload-expert")
+"""Every agent the study can run: the expert with each :data:`climb_env.KNOWLEDGE` but none's own
+(``"<knowledge>-expert"``), and the random agent inside the safety filter."""
+DEFAULT_AGENTS = AGENTS[:3]
+"""The agents a study runs unless told: the README's table."""
 
 
 @dataclass(frozen=True)
@@ -143,7 +147,7 @@ class RobustnessStudy:
         return folder
 
 
-def robustness_study(scenarios: Sequence[str], seeds: int = 20, agents: Sequence[str] = AGENTS,
+def robustness_study(scenarios: Sequence[str], seeds: int = 20, agents: Sequence[str] = DEFAULT_AGENTS,
                      s_mu: float = DEFAULT_S_MU, processes: int | None = None,
                      progress: bool = True, backend: Backend | None = None,
                      filter_options: dict | None = None, env_options: dict | None = None) -> RobustnessStudy:
