@@ -445,10 +445,10 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     regions the toes are not on); it is then branched on the most spread weights.
 
     What it costs on the obstacle scenario, 8 rounds (48 binaries): 17 node solves of ~5 ms each;
-    at 12 rounds (120 binaries) 103 of ~8-10 ms (174 before the propagation and the toe's growth
-    bound; the suite's obstacles 12 % fewer with the clearance rows' growth). Even with the optimum
-    as the first incumbent (a warm start from the plan itself) the obstacles need as many
-    relaxations: every one solved is a child of a node below the optimum, so a primal heuristic
+    at 12 rounds (120 binaries) 90 of ~8-10 ms (174 before the propagation and the toe's growth
+    bound, 103 before the clearance rows' growth, which saves 12 % over the suites' obstacles). Even
+    with the optimum as the first incumbent (a warm start from the plan itself) the obstacles need
+    as many relaxations: every one solved is a child of a node below the optimum, so a primal heuristic
     would not shorten the search, only a tighter bound would.
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
