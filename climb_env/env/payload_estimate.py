@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from climb_env.errors import InvalidValueError
+
 
 class PayloadEstimator:
     """A low-passed payload estimate from the measured contact forces.
@@ -27,9 +29,10 @@ class PayloadEstimator:
     """
 
     def __init__(self, robot_mass: float, gravity: float, dt: float, time_constant: float) -> None:
-        if not all(math.isfinite(v) and v > 0 for v in (robot_mass, gravity, dt, time_constant)):
-            raise ValueError(f"robot_mass, gravity, dt and time_constant must be positive, got "
-                             f"{robot_mass}, {gravity}, {dt}, {time_constant}")
+        for name, value in (("robot_mass", robot_mass), ("gravity", gravity), ("dt", dt),
+                            ("time_constant", time_constant)):
+            if not (math.isfinite(value) and value > 0):
+                raise InvalidValueError(name, value, "be positive")
         self.robot_mass = float(robot_mass)
         self.gravity = float(gravity)
         self.blend = 1.0 - math.exp(-dt / time_constant)

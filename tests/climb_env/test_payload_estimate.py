@@ -44,7 +44,7 @@ def test_the_estimate_is_never_negative_and_skips_a_non_finite_measurement():
 @pytest.mark.parametrize("bad", [{"dt": 0.0}, {"time_constant": -1.0}, {"robot_mass": math.nan}])
 def test_bad_estimator_arguments_say_what_to_change(bad):
     arguments = {"robot_mass": 10.3, "gravity": 9.81, "dt": 1 / 30, "time_constant": 1.0, **bad}
-    with pytest.raises(ValueError, match="must be positive"):
+    with pytest.raises(ValueError, match=f"{next(iter(bad))} must be positive"):
         PayloadEstimator(**arguments)
 
 
