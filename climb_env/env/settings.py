@@ -16,7 +16,7 @@ import numpy as np
 
 from climb_env.env.action_modes import ACTION_MODES
 from climb_env.errors import InvalidValueError
-from climb_env.gait import FOOTHOLD_MARGIN, GaitTiming
+from climb_env.gait import FOOTHOLD_MARGIN, PHASES, SWING_PHASES, GaitTiming
 from planner import PROJECTION_SOLVERS
 
 _NUMBER = (int, float, np.integer, np.floating)
@@ -143,6 +143,11 @@ class EnvSettings:
     slid that way on band-1 in the margin study of 2026-12-15). Off by default: measured again the
     study keeps S_mu >= 1.3 without it, and with it the expert that knows neither the payload nor
     the friction falls more often under randomisation (docs/ARCHITECTURE.md, Executed safety)."""
+    swing_turn_phases: tuple[str, ...] = (*SWING_PHASES, "preload")
+    """The phases of the swinging leg in which ``swing_rotation_correction`` acts (names of
+    :data:`climb_env.gait.PHASES`; the default: the whole swing and the preload). ``("approach",
+    "preload")`` corrects only the landing: the toe lands where it was planned on the wall, while a
+    leg lifting off and crossing over follows the body as without the correction."""
     swing_turn_time_constant: float = 0.3
     """Time constant [s] of the low-pass on the body's measured turn that the swinging toe follows
     (:class:`climb_env.gait.TurnFilter`; 0: the turn as measured). Unfiltered, a body rocked by
@@ -280,6 +285,11 @@ class EnvSettings:
                             f"{type(timing).__name__}")
         object.__setattr__(self, "timing", timing)
         object.__setattr__(self, "randomize", Randomization.of(self.randomize))
+        phases = self.swing_turn_phases
+        if isinstance(phases, str) or not all(isinstance(p, str) and p in PHASES for p in phases):
+            raise InvalidValueError("EnvSettings.swing_turn_phases", phases,
+                                    f"be a sequence of phase names out of {', '.join(PHASES)}")
+        object.__setattr__(self, "swing_turn_phases", tuple(phases))
         if self.action_mode not in ACTION_MODES:
             raise InvalidValueError("EnvSettings.action_mode", self.action_mode,
                                     f"be one of {', '.join(map(repr, ACTION_MODES))}")

@@ -667,6 +667,8 @@ class TwoWallClimbEnv(gym.Env):
             body = self._readout.body
             turn = (None if self._turn is None
                     else self._turn.update(body.rotation_body_to_world, command.rotation_body_to_world))
+            if command.phase not in self.settings.swing_turn_phases:
+                turn = None  # the filter still follows the body, for the phases that use it
             targets = self.controller.joint_targets(step, forces, body.position - command.com, footholds,
                                                     self._tracking.active_correction, turn)
         except (UnreachableError, np.linalg.LinAlgError) as err:  # e.g. a randomised gap out of reach

@@ -230,6 +230,35 @@ def test_the_expert_action_is_a_balanced_force_set_as_executed():
     env.close()
 
 
+def test_the_swing_follows_the_bodys_turn_only_in_the_phases_asked_for():
+    """The same expert actions on parallel (seed 0) up to the first landing: the servo targets with
+    the turn correction confined to the approach and the preload are bit for bit those without
+    it until the first approach step, and differ there; with it over the whole swing they differ
+    already while the toe lifts and crosses."""
+    settings = {"off": {}, "landing": {"swing_rotation_correction": True,
+                                        "swing_turn_phases": ("approach", "preload")},
+                "whole swing": {"swing_rotation_correction": True}}
+    envs = {name: TwoWallClimbEnv("parallel", **fields) for name, fields in settings.items()}
+    for env in envs.values():
+        env.reset(seed=0)
+    reference = envs["off"]
+    phases, step = {"before the approach": [], "approach": []}, 0
+    while (phase := reference.controller.command(step).phase) != "preload":
+        action, step = reference.expert_action(), step + 1
+        for env in envs.values():
+            env.step(action)
+        key = "approach" if phase == "approach" else "before the approach"
+        if phase not in ("unload", "push", "settle"):
+            phases[key].append({name: env.sim.joint_targets for name, env in envs.items()})
+    for env in envs.values():
+        env.close()
+    assert phases["before the approach"] and phases["approach"]
+    for targets in phases["before the approach"]:
+        np.testing.assert_array_equal(targets["landing"], targets["off"])
+    assert any(np.any(t["whole swing"] != t["off"]) for t in phases["before the approach"])
+    assert any(np.any(t["landing"] != t["off"]) for t in phases["approach"])
+
+
 def test_nan_action_is_a_clear_error():
     env = gym.make("TwoWallClimb-v0", scenario="parallel")
     env.reset(seed=0)

@@ -36,11 +36,16 @@ def test_a_non_positive_mu_is_the_planners_invalid_input():
     ("control_hz", 0.0), ("substeps", 2.5), ("solver_iterations", 0), ("normal_force_range", (100.0, 50.0)),
     ("tangent_force_max", -1.0), ("expert_min_normal_force", 500.0), ("expert_max_normal_force", 10.0),
     ("slip_penalty", float("nan")),
-    ("torque_soft_limit", 1.5), ("max_tilt", 4.0), ("max_slip", 0.0), ("foothold_margin", -0.01)])
+    ("torque_soft_limit", 1.5), ("max_tilt", 4.0), ("max_slip", 0.0), ("foothold_margin", -0.01),
+    ("swing_turn_phases", ("approach", "landing")), ("swing_turn_phases", "preload")])
 def test_a_setting_outside_its_domain_names_the_field_and_what_it_must_be(field, value):
     with pytest.raises(InvalidValueError, match=f"EnvSettings.{field} must ") as caught:
         EnvSettings(**{field: value})
     assert caught.value.name == f"EnvSettings.{field}"
+
+
+def test_the_swing_turn_phases_are_stored_as_a_tuple():
+    assert EnvSettings(swing_turn_phases=["approach", "preload"]).swing_turn_phases == ("approach", "preload")
 
 
 def test_a_band_of_no_normal_force_is_refused_when_made_not_when_the_plan_is_solved():
