@@ -36,6 +36,18 @@ import yaml
 COMMANDS = ("demo", "collect", "bc", "dagger", "train", "evaluate", "compare", "sweep")
 
 
+def _setting(text: str) -> tuple[str, object]:
+    from climb_env.settings_option import parse_setting  # here: importing climb_env takes seconds
+
+    return parse_setting(text)
+
+
+def _settings(args: argparse.Namespace) -> dict:
+    from climb_env.settings_option import settings_from
+
+    return settings_from(args)
+
+
 def _env_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("environment")
     group.add_argument("--scenario", default="steps",
@@ -50,6 +62,9 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
                        help="climb only the plan's first ROUNDS rounds (a short horizon; default: all)")
     group.add_argument("--s-mu", type=float, default=1.8, help="the safety filter's friction factor S_mu")
     group.add_argument("--s-tau", type=float, default=1.0, help="the safety filter's torque factor S_tau")
+    group.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
+                       help="a climb_env.EnvSettings field for every environment, --preset's too "
+                            "(repeatable), e.g. expert_realisation_margin=0")
     parser.add_argument("--seed", type=int, default=0, help="seed of training and of the evaluation episodes")
     parser.add_argument("--config", type=Path, default=None, help="YAML file with option values")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
@@ -201,7 +216,7 @@ def _env_config(args: argparse.Namespace, safety_filter: bool = False):
     return EnvConfig(scenario=args.scenario, mu=args.mu, randomize=args.randomize,
                      safety_filter=safety_filter,
                      s_mu=args.s_mu, s_tau=args.s_tau, max_episode_steps=args.max_episode_steps,
-                     rounds=args.rounds)
+                     rounds=args.rounds, settings=_settings(args))
 
 
 def _bc_config(args: argparse.Namespace):
@@ -391,8 +406,10 @@ def run_compare(args: argparse.Namespace) -> None:
 
         if args.preset not in PRESETS:
             raise SystemExit(f"--preset {args.preset!r}: choose one of {', '.join(sorted(PRESETS))}")
-        table = run_comparison(PRESETS[args.preset], args.run_dir, args.seed, _evaluation_backend(args),
-                               args.progress)
+        preset = PRESETS[args.preset]
+        if args.set:
+            preset = preset.replace(env=preset.env.replace(settings=_settings(args)))
+        table = run_comparison(preset, args.run_dir, args.seed, _evaluation_backend(args), args.progress)
         print(table.read_text())
         print(f"written: {table}, {args.run_dir / 'comparison.png'}, {args.run_dir / 'preset.json'}")
         return

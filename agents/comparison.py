@@ -175,4 +175,6 @@ def run_comparison(preset: Preset, run_dir: str | Path, seed: int = 0, backend: 
     horizon = f"first {preset.env.rounds} rounds" if preset.env.rounds else "whole plan"
     title = (f"Comparison on '{preset.env.scenario}' ({horizon}, {world} episodes). Budgets: "
              f"{preset.budget.describe()}")
+    if preset.env.settings:
+        title += ". Settings: " + ", ".join(f"{name}={value}" for name, value in preset.env.settings)
     return write_report(results, run_dir, title=title)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import gymnasium as gym
 from stable_baselines3.common.monitor import Monitor
@@ -32,6 +33,10 @@ class EnvConfig:
             ``"privileged"`` (an upper bound).
         projection_solver: how the expert's and the filter's projections are solved,
             ``"clarabel"`` or ``"generated"`` (``climb_env.EnvSettings``).
+        settings: further ``climb_env.EnvSettings`` fields for every environment made, e.g.
+            ``{"expert_realisation_margin": 0.0}`` (a lever on or off through a whole comparison);
+            a mapping, stored as sorted (name, value) pairs so that the config stays hashable. A
+            field this config has an attribute for is refused here: set the attribute.
     """
 
     scenario: str = "steps"
@@ -45,8 +50,19 @@ class EnvConfig:
     action_mode: str = "forces"
     expert_knowledge: str = "nominal"
     projection_solver: str = "clarabel"
+    settings: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
+        from climb_env import EnvSettings
+
+        pairs = self.settings.items() if isinstance(self.settings, Mapping) else self.settings
+        settings = tuple(sorted((str(name), _frozen(value)) for name, value in pairs))
+        taken = sorted({name for name, _ in settings} & _CONFIG_FIELDS)
+        if taken:
+            raise ValueError(f"EnvConfig.settings: {', '.join(taken)} are EnvConfig attributes; "
+                             "set them there")
+        EnvSettings().replace(**dict(settings))  # a misspelt or out-of-range field fails here, named
+        object.__setattr__(self, "settings", settings)
         if self.s_mu < 1 or self.s_tau < 1:
             raise ValueError(f"EnvConfig: s_mu and s_tau must be >= 1, got {self.s_mu}, {self.s_tau}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
@@ -58,13 +74,24 @@ class EnvConfig:
         return EnvConfig(**{**asdict(self), **changes})
 
 
+_CONFIG_FIELDS = {"scenario", "plan", "mu", "randomize", "max_episode_steps", "rounds", "action_mode",
+                  "expert_knowledge", "projection_solver", "render_mode"}
+"""Environment keywords :class:`EnvConfig` sets itself (not through ``settings``)."""
+
+
+def _frozen(value):
+    """``value`` with its lists as tuples (a YAML list of ``--set``), so that it can be hashed."""
+    return tuple(map(_frozen, value)) if isinstance(value, (list, tuple)) else value
+
+
 def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
     """One environment as ``config`` says (``import climb_env`` registers it)."""
     from climb_env import SafetyFilter, shipped_plan  # importing climb_env registers TwoWallClimb-v0
 
     kwargs = {"scenario": config.scenario, "mu": config.mu, "randomize": config.randomize,
               "render_mode": render_mode, "action_mode": config.action_mode,
-              "expert_knowledge": config.expert_knowledge, "projection_solver": config.projection_solver}
+              "expert_knowledge": config.expert_knowledge, "projection_solver": config.projection_solver,
+              **dict(config.settings)}
     if config.rounds is not None:
         kwargs["plan"] = shipped_plan(config.scenario).first_rounds(config.rounds)
     if config.max_episode_steps is not None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from climb_env.settings_option import add_settings_argument, settings_from
 from climb_env.studies.robustness import AGENTS as ROBUST_AGENTS
 from planner import add_backend_arguments, backend_from, scenarios
 
@@ -36,7 +37,7 @@ def make_plans(args: argparse.Namespace) -> int:
 def _make_env(args: argparse.Namespace, render_mode: str | None = None):
     from climb_env import TwoWallClimbEnv
 
-    return TwoWallClimbEnv(args.scenario, mu=args.mu, render_mode=render_mode, **_settings(args))
+    return TwoWallClimbEnv(args.scenario, mu=args.mu, render_mode=render_mode, **settings_from(args))
 
 
 def demo(args: argparse.Namespace) -> int:
@@ -74,31 +75,6 @@ def validate_feasibility(args: argparse.Namespace) -> int:
     return 0
 
 
-def _setting(text: str) -> tuple[str, object]:
-    """``KEY=VALUE`` of an EnvSettings field; the value read as YAML (numbers, true/false, lists)."""
-    import yaml
-
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (an EnvSettings field), got {text!r}")
-    return key.strip(), yaml.safe_load(value)
-
-
-def _add_settings_argument(parser: argparse.ArgumentParser, example: str) -> None:
-    parser.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
-                        help=f"an EnvSettings field for every episode (repeatable), e.g. {example}")
-
-
-def _settings(args: argparse.Namespace, **fields) -> dict:
-    """The EnvSettings fields of ``--set`` (and ``fields``), checked: a misspelt one fails here, with
-    the valid names, before any planning or episode."""
-    from climb_env import EnvSettings
-
-    settings = {**fields, **dict(args.set or [])}
-    EnvSettings().replace(**settings)
-    return settings
-
-
 def margin(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -106,7 +82,7 @@ def margin(args: argparse.Namespace) -> int:
     from planner import ForceSettings, terrain_suite
     from planner.feasibility import parse_range
 
-    settings = _settings(args)
+    settings = settings_from(args)
     suite = terrain_suite(args.seed, args.per_family)
     if args.families:
         wanted = set(args.families.split(","))
@@ -153,7 +129,7 @@ def robustness(args: argparse.Namespace) -> int:
                if value is not None}
     if options.get("realisation_error") == "none":
         options["realisation_error"] = None
-    env_options = _settings(args, replan=args.replan)
+    env_options = settings_from(args, replan=args.replan)
     agents = args.agent or DEFAULT_AGENTS
     study = robustness_study(args.scenario or sorted(scenarios.BUILT_IN), args.seeds, agents,
                              args.s_mu, backend=backend_from(args), filter_options=options,
@@ -181,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
                        help="built-in walls (their shipped plan)")
         p.add_argument("--mu", type=float, help="override the walls' friction coefficient")
         p.add_argument("--seed", type=int, default=0, help="reset seed")
-        _add_settings_argument(p, "known_servo_gains=true")
+        add_settings_argument(p, "known_servo_gains=true")
         p.set_defaults(run=run)
         if name == "demo":
             p.add_argument("--video", help="write a GIF here (e.g. out.gif)")
@@ -206,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     p_margin.add_argument("--mus", default="0.3,0.4,0.5,0.6,0.7,0.8,1.0,1.2",
                           help="friction grid, a,b,c or start:stop:step")
     p_margin.add_argument("--s-mu", type=float, default=1.8, help="S_mu the plans are made with")
-    _add_settings_argument(p_margin, "measured_footholds=false")
+    add_settings_argument(p_margin, "measured_footholds=false")
     add_backend_arguments(p_margin)
     p_margin.add_argument("--out", default="runs/margin",
                           help="output folder (plans are cached in OUT/plans, finished climbs in "
@@ -244,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     p_robust.add_argument("--replan", choices=["round"], default=None,
                           help="re-plan the remaining rounds at every round boundary (the environment's "
                                "replan keyword; default: the fixed plan)")
-    _add_settings_argument(p_robust, "known_servo_gains=true")
+    add_settings_argument(p_robust, "known_servo_gains=true")
     add_backend_arguments(p_robust)
     p_robust.add_argument("--out", default="runs/robustness", help="output folder")
     p_robust.set_defaults(run=robustness)

@@ -35,6 +35,15 @@ def test_train_evaluate_and_compare_end_to_end(tmp_path, capsys):
         assert row in table
 
 
+def test_set_gives_every_environment_an_env_settings_field():
+    args = train.parse_args(["evaluate", "--set", "expert_realisation_margin=2", "--set",
+                             "swing_turn_phases=[approach, preload]"])
+    assert train._env_config(args).settings == (("expert_realisation_margin", 2),
+                                                ("swing_turn_phases", ("approach", "preload")))
+    with pytest.raises(TypeError, match="unknown setting"):
+        train._env_config(train.parse_args(["evaluate", "--set", "no_such_field=1"]))
+
+
 def test_demo_with_a_yaml_config(tmp_path, capsys):
     config = tmp_path / "demo.yaml"
     config.write_text(f"demo_episodes: 1\nepochs: 2\nepisodes: 1\nrun_dir: {tmp_path / 'demo'}\n")

@@ -1,0 +1,32 @@
+"""EnvConfig: further EnvSettings fields reach every environment it makes, checked when it is made."""
+
+import pytest
+
+from agents import EnvConfig, make_env
+
+
+def test_settings_reach_the_environment_and_the_config_stays_hashable():
+    config = EnvConfig(scenario="parallel", settings={"swing_turn_phases": ["approach", "preload"],
+                                                      "expert_realisation_margin": 2.5})
+    assert config.settings == (("expert_realisation_margin", 2.5),
+                               ("swing_turn_phases", ("approach", "preload")))
+    assert hash(config) == hash(config.replace())  # a comparison keys its demonstrations by config
+    env = make_env(config)
+    try:
+        settings = env.unwrapped.settings
+        assert settings.expert_realisation_margin == 2.5
+        assert settings.swing_turn_phases == ("approach", "preload")
+    finally:
+        env.close()
+
+
+def test_a_field_the_config_has_is_refused_in_settings_and_named():
+    with pytest.raises(ValueError, match="mu are EnvConfig attributes"):
+        EnvConfig(settings={"mu": 0.5})
+
+
+def test_an_unknown_or_invalid_setting_fails_when_the_config_is_made():
+    with pytest.raises(TypeError, match="unknown setting"):
+        EnvConfig(settings={"expert_realisation_margins": 3.0})
+    with pytest.raises(ValueError, match="EnvSettings.expert_realisation_margin"):
+        EnvConfig(settings={"expert_realisation_margin": -1.0})
