@@ -16,7 +16,7 @@ import numpy as np
 
 from climb_env.env.action_modes import ACTION_MODES
 from climb_env.errors import InvalidValueError
-from climb_env.gait import FOOTHOLD_MARGIN, PHASES, SWING_PHASES, GaitTiming
+from climb_env.gait import FOOTHOLD_MARGIN, PHASES, GaitTiming
 from planner import PROJECTION_SOLVERS
 
 _NUMBER = (int, float, np.integer, np.floating)
@@ -136,18 +136,20 @@ class EnvSettings:
     path (``m a`` in the load of :meth:`TwoWallClimbEnv.measured_stance`); off, the body lags each
     push and the legs' restoring forces squeeze unevenly."""
 
-    swing_rotation_correction: bool = False
+    swing_rotation_correction: bool = True
     """The swinging toe follows its path in the world also when the body is turned off its plan
     (the body's turn in :meth:`climb_env.gait.GaitController.joint_targets`), not only when it is
-    displaced. Off, a body pitched 1 deg lifts a toe 0.6 m from its centre by ~1 cm (a landing toe
-    slid that way on band-1 in the margin study of 2026-12-15). Off by default: measured again the
-    study keeps S_mu >= 1.3 without it, and with it the expert that knows neither the payload nor
-    the friction falls more often under randomisation (docs/ARCHITECTURE.md, Executed safety)."""
-    swing_turn_phases: tuple[str, ...] = (*SWING_PHASES, "preload")
+    displaced, in the phases ``swing_turn_phases`` names. Off, a body pitched 1 deg lifts a toe
+    0.6 m from its centre by ~1 cm, and a landing toe touches down off its foothold still moving
+    (``band-5`` of ``terrain_suite(0)`` at its mu_min 0.5: least S_mu 1.27, the landing toe in its
+    preload; 1.43 with it). On by default, for the landing only (docs/ARCHITECTURE.md, Executed
+    safety)."""
+    swing_turn_phases: tuple[str, ...] = ("approach", "preload")
     """The phases of the swinging leg in which ``swing_rotation_correction`` acts (names of
-    :data:`climb_env.gait.PHASES`; the default: the whole swing and the preload). ``("approach",
-    "preload")`` corrects only the landing: the toe lands where it was planned on the wall, while a
-    leg lifting off and crossing over follows the body as without the correction."""
+    :data:`climb_env.gait.PHASES`). The default corrects the landing: the toe lands where it was
+    planned on the wall, while a leg lifting off and crossing over follows the body as without the
+    correction; ``(*SWING_PHASES, "preload")``, the whole swing, cost the expert that knows
+    neither the payload nor the friction more climbs under randomisation."""
     swing_turn_time_constant: float = 0.3
     """Time constant [s] of the low-pass on the body's measured turn that the swinging toe follows
     (:class:`climb_env.gait.TurnFilter`; 0: the turn as measured). Unfiltered, a body rocked by
@@ -233,14 +235,13 @@ class EnvSettings:
     forces (else it solves with the plan's own f_min). The paper's optimum often leaves a stance
     toe at 0-5 N; realised, such a toe carries a few newtons with a tangential force of the same
     size, and its measured S_mu drops to 1.1 on plans made at 1.8."""
-    expert_realisation_margin: float = 0.0
+    expert_realisation_margin: float = 3.0
     """A realisation margin in the expert's projections [N]: every force within this distance of a
     stance toe's commanded one keeps S_mu >= ``expert_realised_s_mu`` (a second cone per toe,
     :meth:`planner.ForceProjector.project`), dropped where it and the safe set do not meet. It
     matters on lightly loaded toes, where the plan leaves one below the 20 N floor: on the held-out
     ``obstacle-5`` of ``terrain_suite(5)`` at its mu_min 0.6 a toe commanded 4 N realised 6 N with
-    3.2 N along the wall (S_mu 1.12); with 3 N it kept 1.59 and no climb of that suite got worse
-    (2026-12-22). 0 (the default): none, as every study here was measured."""
+    3.2 N along the wall (S_mu 1.12); with 3 N it keeps 1.58. 0: none."""
     expert_realised_s_mu: float = 1.3
     """The safety factor the realisation margin keeps (the margin study's pass mark)."""
     expert_max_normal_force: float = 120.0

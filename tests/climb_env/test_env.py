@@ -10,6 +10,7 @@ import pytest
 
 import climb_env  # noqa: F401 -- registers TwoWallClimb-v0
 from climb_env import OBS_SIZE, REWARD_TERMS, InvalidValueError, SafetyFilter, TwoWallClimbEnv
+from climb_env.gait import SWING_PHASES
 from planner import PostureSettings, Stance, StanceMatrices, plan_climb, scenarios, terrain_suite
 from planner.generated import compiler
 
@@ -232,12 +233,11 @@ def test_the_expert_action_is_a_balanced_force_set_as_executed():
 
 def test_the_swing_follows_the_bodys_turn_only_in_the_phases_asked_for():
     """The same expert actions on parallel (seed 0) up to the first landing: the servo targets with
-    the turn correction confined to the approach and the preload are bit for bit those without
+    the turn correction confined to the approach and the preload (the default) are bit for bit those without
     it until the first approach step, and differ there; with it over the whole swing they differ
     already while the toe lifts and crosses."""
-    settings = {"off": {}, "landing": {"swing_rotation_correction": True,
-                                        "swing_turn_phases": ("approach", "preload")},
-                "whole swing": {"swing_rotation_correction": True}}
+    settings = {"off": {"swing_rotation_correction": False}, "landing": {},  # the default
+                "whole swing": {"swing_turn_phases": (*SWING_PHASES, "preload")}}
     envs = {name: TwoWallClimbEnv("parallel", **fields) for name, fields in settings.items()}
     for env in envs.values():
         env.reset(seed=0)

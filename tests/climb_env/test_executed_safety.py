@@ -97,28 +97,29 @@ def test_the_expert_keeps_the_margin_at_the_least_feasible_friction(name):
 
 
 def test_a_landing_toe_keeps_the_margin_when_the_swing_follows_the_turned_body():
-    """band-5 of terrain_suite(0) (the second suite's held-out band terrain, the one climb of its
-    margin study below 1.3) at its least feasible friction, 0.5: the body is pitched off its plan
-    while a toe swings over the missing band. Corrected for the body's position only (the
-    default), the landing toe ends at S_mu < 1.3; with the swing also following the body's turn
-    (`swing_rotation_correction`) the expert climbs and every loaded toe keeps S_mu >= 1.3."""
+    """band-5 of terrain_suite(0) (the second suite's held-out band terrain, its margin study's one
+    climb below 1.3 before the landing's turn correction) at its least feasible friction, 0.5: the
+    body is pitched off its plan while a toe swings over the missing band. Corrected for the body's
+    position only, the landing toe ends at S_mu < 1.3; with the landing also following the body's
+    turn (the default, `swing_rotation_correction` in the approach and the preload) the expert
+    climbs and every loaded toe keeps S_mu >= 1.3."""
     entry = next(e for e in terrain_suite(0) if e.name == "band-5")
     plan, mu = _lowest_feasible(entry)
-    corrected = expert_climb(plan, mu, swing_rotation_correction=True)
+    corrected = expert_climb(plan, mu)
     assert corrected.climbed and corrected.min_s_mu >= TARGET_S_MU, corrected
-    uncorrected = expert_climb(plan, mu)
+    uncorrected = expert_climb(plan, mu, swing_rotation_correction=False)
     assert uncorrected.min_s_mu < TARGET_S_MU, "the case no longer needs the correction: find another"
 
 
 def test_a_lightly_loaded_toe_keeps_the_margin_with_the_experts_realisation_margin():
     """The held-out obstacle of ``terrain_suite(5)`` at its mu_min (0.6): the plan leaves a stance toe
-    at 4 N (the 20 N floor infeasible there), which realised slid to S_mu 1.12; with the expert's
-    realisation margin of 3 N the expert climbs and every loaded toe keeps S_mu >= 1.3."""
+    at 4 N (the 20 N floor infeasible there), which realised slid to S_mu 1.12 without the expert's
+    realisation margin; with its default 3 N the expert climbs and every loaded toe keeps S_mu >= 1.3."""
     entry = next(e for e in terrain_suite(5) if e.name == "obstacle-5")
     plan, mu = _lowest_feasible(entry)
-    kept = expert_climb(plan, mu, expert_realisation_margin=3.0)
+    kept = expert_climb(plan, mu)
     assert kept.climbed and kept.min_s_mu >= TARGET_S_MU, kept
-    plain = expert_climb(plan, mu)
+    plain = expert_climb(plan, mu, expert_realisation_margin=0.0)
     assert plain.min_s_mu < TARGET_S_MU, "the case no longer needs the margin: find another"
 
 
@@ -172,20 +173,21 @@ def _random_climb(scenario: str, seed: int, **filter_options):
 
 
 def test_the_filter_keeps_every_stance_toe_loaded_so_each_keeps_its_margin():
-    """A random agent inside the filter on the angled walls (seed 7). Without the realisation
-    margin: with the filter's floor at the expert's 20 N every loaded toe keeps S_mu >= 1.3; with
-    the plain 2 N floor random proposals leave toes at a few newtons, which realised sit near the
-    edge of their cones (S_mu 1.16). With the realisation margin (S_mu 1.3 for every force within
-    the measured realisation error of the command, or its change from step to step) even the plain
-    floor keeps 1.3 (1.72, 1.68): a toe's command then has the normal force its margin needs. (With
+    """A random agent inside the filter on the angled walls (seed 3; seed 7 until the landing
+    followed the body's turn, 2026-12-23). Without the realisation margin: with the filter's floor
+    at the expert's 20 N every loaded toe keeps S_mu >= 1.3; with the plain 2 N floor random
+    proposals leave toes at a few newtons, which realised sit at the edge of their cones (S_mu
+    1.00). With the realisation margin (S_mu 1.3 for every force within the measured realisation
+    error of the command, or its change from step to step) even the plain floor keeps 1.3: a toe's
+    command then has the normal force its margin needs. (With
     the friction anchor the toes carried until 2026-12-19, a toe loaded again from a few newtons slid
     centimetres: angled seed 4, S_mu 1.00.)"""
-    loaded = _random_climb("angled", 7)
+    loaded = _random_climb("angled", 3)
     assert loaded.climbed and loaded.min_s_mu >= TARGET_S_MU, loaded
-    plain = _random_climb("angled", 7, loaded_min_normal_force=0.0, realisation_error=None)
+    plain = _random_climb("angled", 3, loaded_min_normal_force=0.0, realisation_error=None)
     assert plain.min_s_mu < TARGET_S_MU, plain
     for mode in ("measured", "transient"):
-        with_margin = _random_climb("angled", 7, realisation_error=mode, loaded_min_normal_force=0.0)
+        with_margin = _random_climb("angled", 3, realisation_error=mode, loaded_min_normal_force=0.0)
         assert with_margin.climbed and with_margin.min_s_mu >= TARGET_S_MU, (mode, with_margin)
 
 
@@ -213,7 +215,8 @@ def test_the_expert_executes_the_plan_and_the_simulator_realises_it():
     (made safe at the measured stance) and the simulated normal forces follow within compare-plan's
     target (median 5 %, 90th percentile 10 %). Re-optimising at the measured stance instead puts
     the squeeze elsewhere: commanded and planned forces then differ by more than 5 % at the 90th
-    percentile."""
+    percentile, the landing as before its turn correction (with it, 3.3 %, 2026-12-23: a toe landed
+    where planned keeps the measured stance, and so the re-optimised forces, nearer the plan)."""
     env = TwoWallClimbEnv("parallel")
     low, high = env.plan.force_settings.preferred_normal_force
     for k in range(env.plan.n_instants):
@@ -225,5 +228,5 @@ def test_the_expert_executes_the_plan_and_the_simulator_realises_it():
     tracked = agreement(env.plan, record)
     assert tracked["commanded_p90_relative_error"] < 0.01
     assert tracked["normal_median_relative_error"] < 0.05 and tracked["normal_p90_relative_error"] < 0.10
-    untracked = TwoWallClimbEnv("parallel", expert_tracks_plan=False)
+    untracked = TwoWallClimbEnv("parallel", expert_tracks_plan=False, swing_rotation_correction=False)
     assert agreement(untracked.plan, simulate_against_plan(untracked))["commanded_p90_relative_error"] > 0.05
