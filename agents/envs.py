@@ -55,14 +55,15 @@ class EnvConfig:
     def __post_init__(self) -> None:
         from climb_env import EnvSettings
 
-        pairs = self.settings.items() if isinstance(self.settings, Mapping) else self.settings
-        settings = tuple(sorted((str(name), _frozen(value)) for name, value in pairs))
-        taken = sorted({name for name, _ in settings} & _CONFIG_FIELDS)
+        given = dict(self.settings.items() if isinstance(self.settings, Mapping) else self.settings)
+        taken = sorted(set(given) & _CONFIG_FIELDS)
         if taken:
             raise ValueError(f"EnvConfig.settings: {', '.join(taken)} are EnvConfig attributes; "
                              "set them there")
-        EnvSettings().replace(**dict(settings))  # a misspelt or out-of-range field fails here, named
-        object.__setattr__(self, "settings", settings)
+        # A misspelt or out-of-range field fails here, named; the values are kept as EnvSettings
+        # stores them (a list as a tuple, a timing dict as a GaitTiming), so that they hash.
+        checked = EnvSettings().replace(**given)
+        object.__setattr__(self, "settings", tuple((name, getattr(checked, name)) for name in sorted(given)))
         if self.s_mu < 1 or self.s_tau < 1:
             raise ValueError(f"EnvConfig: s_mu and s_tau must be >= 1, got {self.s_mu}, {self.s_tau}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
@@ -77,11 +78,6 @@ class EnvConfig:
 _CONFIG_FIELDS = {"scenario", "plan", "mu", "randomize", "max_episode_steps", "rounds", "action_mode",
                   "expert_knowledge", "projection_solver", "render_mode"}
 """Environment keywords :class:`EnvConfig` sets itself (not through ``settings``)."""
-
-
-def _frozen(value):
-    """``value`` with its lists as tuples (a YAML list of ``--set``), so that it can be hashed."""
-    return tuple(map(_frozen, value)) if isinstance(value, (list, tuple)) else value
 
 
 def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:

@@ -11,6 +11,8 @@ def test_settings_reach_the_environment_and_the_config_stays_hashable():
     assert config.settings == (("expert_realisation_margin", 2.5),
                                ("swing_turn_phases", ("approach", "preload")))
     assert hash(config) == hash(config.replace())  # a comparison keys its demonstrations by config
+    timed = EnvConfig(settings={"timing": {"approach": 0.2}})  # a dict, as --set "timing={approach: 0.2}"
+    assert hash(timed) == hash(timed.replace()) and dict(timed.settings)["timing"].approach == 0.2
     env = make_env(config)
     try:
         settings = env.unwrapped.settings
