@@ -15,7 +15,8 @@ with ``measured`` the rotation vector of ``R_measured R_planned^T`` (world frame
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from planner.model import rotation_vector
 
 
 class TurnFilter:
@@ -41,7 +42,7 @@ class TurnFilter:
         """Take one control step's measured and planned body orientations (3, 3) and return the
         filtered turn (3,) [rad] that carries the planned orientation to the measured one."""
         relative = np.asarray(measured_rotation) @ np.asarray(planned_rotation).T
-        measured = Rotation.from_matrix(relative).as_rotvec()
+        measured = rotation_vector(relative)
         if self.turn is None:
             self.turn = measured
         else:

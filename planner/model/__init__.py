@@ -8,6 +8,7 @@ from planner.model.rotation import (
     linearized_rotation_rows,
     rotation_entries,
     rotation_matrix,
+    rotation_vector,
     rpy_from_rotation,
     skew,
 )
@@ -35,7 +36,7 @@ __all__ = [
     "Hexapod", "HexapodParams", "SafetyFactors", "Stance", "check_forces", "contact_frames",
     "critical_friction", "factors_of", "friction_margin", "joint_targets", "joint_torques",
     "limb_stiffness", "linearized_rotation", "linearized_rotation_rows", "rotation_entries",
-    "rotation_matrix", "rpy_from_rotation", "safety_factors", "servo_offsets", "skew", "toe_forces",
-    "unit_normals", "wall_deflections",
+    "rotation_matrix", "rotation_vector", "rpy_from_rotation", "safety_factors", "servo_offsets", "skew",
+    "toe_forces", "unit_normals", "wall_deflections",
     "whole_body_stiffness", "wrench_maps",
 ]
