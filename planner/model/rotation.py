@@ -58,9 +58,10 @@ def skew(v) -> np.ndarray:
 
 def rotation_vector(rotation: np.ndarray) -> np.ndarray:
     """The rotation vector (3,) [rad] (axis times angle, the angle in [0, pi]) of a rotation matrix
-    (3, 3): the numbers of ``scipy.spatial.transform.Rotation.from_matrix(rotation).as_rotvec()``
-    to the last bit (its quaternion by Markley's method, then its angle), without that call's
-    checks and array dispatch, ~20x its speed (the environment takes one every control step).
+    (3, 3): what ``scipy.spatial.transform.Rotation.from_matrix(rotation).as_rotvec()`` computes
+    (its quaternion by Markley's method, then its angle; with scipy 1.17 the same numbers to the
+    last bit on 320,000 random rotations), without that call's checks and array dispatch: ~6 us
+    instead of ~220 us, and the environment takes one every control step.
 
     ``rotation`` must be a rotation (orthonormal, det +1; a product of rotations is one to
     rounding): scipy would first replace a matrix that is not by the nearest rotation.

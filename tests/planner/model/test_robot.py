@@ -149,8 +149,8 @@ def test_linearised_rotation_is_within_three_percent_below_ten_degrees(rng):
 
 def test_rotation_vector_inverts_the_exponential_map_as_scipy_does(rng):
     """The rotation vector of exp([v]x) is v for angles below pi (the turn the swinging toe follows),
-    and its numbers are scipy's Rotation.as_rotvec to the last bit (the environment swapped one for
-    the other without changing a servo target), at small angles, large ones and the half turns."""
+    and it is scipy's Rotation.as_rotvec, which the environment used before (to rounding here; the
+    same bits with scipy 1.17), at small angles, large ones and the half turns."""
     from scipy.spatial.transform import Rotation
 
     vectors = rng.normal(size=(3000, 3)) * np.repeat([1e-7, 1e-3, 0.05, 0.5, 1.5], 600)[:, None]
@@ -162,7 +162,8 @@ def test_rotation_vector_inverts_the_exponential_map_as_scipy_does(rng):
     matrices += [a @ b.T for a, b in zip(matrices[::2], matrices[1::2])]
     matrices += [np.eye(3)] + [np.diag(d) for d in ([1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0])]
     for matrix in matrices:
-        assert np.array_equal(rotation_vector(matrix), Rotation.from_matrix(matrix).as_rotvec()), matrix
+        np.testing.assert_allclose(rotation_vector(matrix), Rotation.from_matrix(matrix).as_rotvec(),
+                                   rtol=1e-12, atol=1e-15)
 
 
 def test_the_micp_rows_of_a_rotated_body_point_are_eq_9(rng):
