@@ -408,7 +408,9 @@ def run_compare(args: argparse.Namespace) -> None:
             raise SystemExit(f"--preset {args.preset!r}: choose one of {', '.join(sorted(PRESETS))}")
         preset = PRESETS[args.preset]
         if args.set:
-            preset = preset.replace(env=preset.env.replace(settings=_settings(args)))
+            # on top of the preset's own settings, not instead of them
+            preset = preset.replace(env=preset.env.replace(settings={**dict(preset.env.settings),
+                                                                     **_settings(args)}))
         table = run_comparison(preset, args.run_dir, args.seed, _evaluation_backend(args), args.progress)
         print(table.read_text())
         print(f"written: {table}, {args.run_dir / 'comparison.png'}, {args.run_dir / 'preset.json'}")

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import gymnasium as gym
@@ -55,8 +55,8 @@ class EnvConfig:
     def __post_init__(self) -> None:
         from climb_env import EnvSettings
 
-        given = dict(self.settings.items() if isinstance(self.settings, Mapping) else self.settings)
-        taken = sorted(set(given) & _CONFIG_FIELDS)
+        given = dict(self.settings)   # a mapping or (name, value) pairs
+        taken = sorted(set(given) & _config_keywords())
         if taken:
             raise ValueError(f"EnvConfig.settings: {', '.join(taken)} are EnvConfig attributes; "
                              "set them there")
@@ -75,9 +75,10 @@ class EnvConfig:
         return EnvConfig(**{**asdict(self), **changes})
 
 
-_CONFIG_FIELDS = {"scenario", "plan", "mu", "randomize", "max_episode_steps", "rounds", "action_mode",
-                  "expert_knowledge", "projection_solver", "render_mode"}
-"""Environment keywords :class:`EnvConfig` sets itself (not through ``settings``)."""
+def _config_keywords() -> set[str]:
+    """Environment keywords :class:`EnvConfig` sets itself (its fields, and the plan and render mode
+    :func:`make_env` passes), so not through ``settings``."""
+    return {f.name for f in fields(EnvConfig)} | {"plan", "render_mode"}
 
 
 def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:

@@ -27,7 +27,6 @@ def settings_from(args: argparse.Namespace, **fields) -> dict:
     the valid names, before any planning or episode."""
     from climb_env import EnvSettings
 
-    given = args.set or []
-    settings = {**fields, **(dict(given.items()) if isinstance(given, dict) else dict(given))}
+    settings = {**fields, **dict(args.set or [])}   # (name, value) pairs, or a mapping from --config
     EnvSettings().replace(**settings)
     return settings
