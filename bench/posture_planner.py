@@ -5,7 +5,9 @@ cones, big-M values and cost):
 
 (a) the baseline: a plain cvxpy model handed to SCIP (``cp.SCIP``), as one would write it first;
 (b) the same MICP built directly in SCIP through pyscipopt (``solver="scip"``, the reference);
-(c) the fast path: our own branch-and-bound with Clarabel at each node (``solver="bnb"``, the default).
+(c) the fast path: our own branch-and-bound with Clarabel at each node (``solver="bnb"``, the default),
+    with its default threads (``PostureSettings.threads``: helpers solve the nodes it takes next);
+(d) the same with one thread (the same plan, node for node).
 
 (b) and (c) add the symmetry-breaking row ``sum_j pitch[j] >= 0``, valid because the obstacle
 scenario is mirror-symmetric (it keeps one of each mirrored pair of optima, so the optimal cost
@@ -22,7 +24,8 @@ such a plan; (b) and (c) record the time each incumbent was found. The optima ar
 Run: ``python bench/posture_planner.py [--baseline-limit 120] [--repeats 5]``
 
 ``--suite`` instead times every terrain of :func:`planner.terrain_suite` at its rounds: the default
-backend (the own B&B, the median of ``--suite-repeats`` runs, all of them before SCIP's) against
+backend (the own B&B, the median of ``--suite-repeats`` runs, all of them before SCIP's, alternating
+with as many runs of one thread) against
 SCIP (``--scip-limit`` per terrain, once) on the same formulation, their
 ratio, the nodes each searched, the relative difference of their optima (within 1e-4 where both
 are proven; SCIP reports some dearer plans as optimal), and the B&B's worst and median
@@ -142,23 +145,25 @@ def main() -> None:
     rows.append(("(a) cvxpy + SCIP (baseline)", t_1pc, t_opt, cost_opt,
                  max(t_opt, t_1pc) >= args.baseline_limit))
 
-    cpu = {}
-    for label, solver in (("(b) pyscipopt SCIP, direct", "scip"), ("(c) own B&B + Clarabel", "bnb")):
-        plans, cpu[solver] = [], []
+    threads = PostureSettings().threads
+    for label, solver, n_threads in (("(b) pyscipopt SCIP, direct", "scip", 1),
+                                     (f"(c) own B&B + Clarabel, {threads} thr.", "bnb", threads),
+                                     ("(d) the same, 1 thread", "bnb", 1)):
+        plans, cpu = [], []
         for _ in range(args.repeats if solver == "bnb" else 1):
             clear_hull_cache()   # every run a first solve, hulls and footholds included
             clear_foothold_cache()
             cpu_start = time.process_time()
-            settings = PostureSettings(solver=solver, time_limit=args.baseline_limit)
+            settings = PostureSettings(solver=solver, time_limit=args.baseline_limit, threads=n_threads)
             plans.append(PosturePlanner(settings=settings).plan(terrain, args.rounds))
-            cpu[solver].append(time.process_time() - cpu_start)
+            cpu.append(time.process_time() - cpu_start)
         proven = all(p.status == "optimal" for p in plans)
         rows.append((label, statistics.median(p.time_to_first for p in plans),
                      statistics.median(p.solve_time for p in plans), plans[0].cost, not proven))
         if solver == "bnb":
             times = ", ".join(f"{p.solve_time * 1e3:.0f}" for p in plans)
-            print(f"(c) wall times of the {len(plans)} runs, in order [ms]: {times}")
-            print(f"(c) CPU time of this process, median [ms]: {statistics.median(cpu[solver]) * 1e3:.0f}")
+            print(f"{label[:3]} wall times of the {len(plans)} runs, in order [ms]: {times}; CPU time of "
+                  f"this process, median: {statistics.median(cpu) * 1e3:.0f} ms")
 
     base_first, base_opt = rows[0][1], rows[0][2]
     print(f"\n{'':30s} {'to within 1 %':>14s} {'to optimality':>14s} {'ratio (1 %)':>12s} "
@@ -185,11 +190,17 @@ def suite(args: argparse.Namespace) -> None:
     entries = [e for e in terrain_suite(seed=args.seed) if not args.terrains or e.name in args.terrains]
     print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     # all the B&B's solves first, then SCIP's: a SCIP model freed during a B&B solve cost it ~0.2 s
-    bnb_plans = []
+    bnb_plans, single = [], []   # the default threads, and one thread (alternating, the same run)
     for entry in tqdm(entries, desc="B&B"):
-        runs = [PosturePlanner(settings=PostureSettings(solver="bnb", time_limit=120.0)).plan(
-            entry.terrain, entry.rounds) for _ in range(args.suite_repeats)]
-        bnb_plans.append(sorted(runs, key=lambda plan: plan.solve_time)[len(runs) // 2])   # the median run
+        runs = {threads: [] for threads in (PostureSettings().threads, 1)}
+        for _ in range(args.suite_repeats):
+            for threads, plans in runs.items():
+                settings = PostureSettings(solver="bnb", time_limit=120.0, threads=threads)
+                plans.append(PosturePlanner(settings=settings).plan(entry.terrain, entry.rounds))
+        median_run = [sorted(plans, key=lambda plan: plan.solve_time)[len(plans) // 2]
+                      for plans in runs.values()]
+        bnb_plans.append(median_run[0])
+        single.append(median_run[1])
     print(f"load average after the B&B's solves: {os.getloadavg()[0]:.2f}")
     rows = []
     for entry, bnb in zip(tqdm(entries, desc="SCIP"), bnb_plans):
@@ -197,15 +208,17 @@ def suite(args: argparse.Namespace) -> None:
             entry.terrain, entry.rounds)
         rows.append((entry, bnb, scip))
     print(f"load average after the run: {os.getloadavg()[0]:.2f}")
-    print("\n| terrain | rounds | binaries | B&B [ms] | B&B relaxations | SCIP [ms] | SCIP nodes "
-          "| B&B / SCIP | B&B cost - SCIP cost, relative |\n|---|---|---|---|---|---|---|---|---|")
-    for entry, bnb, scip in rows:
+    print(f"\n| terrain | rounds | binaries | B&B [ms] ({PostureSettings().threads} threads) | 1 thread [ms] "
+          "| B&B relaxations | SCIP [ms] | SCIP nodes | B&B / SCIP | B&B cost - SCIP cost, relative |\n"
+          "|---|---|---|---|---|---|---|---|---|---|")
+    for (entry, bnb, scip), one in zip(rows, single):
         capped = scip.status != "optimal"
         # both proven within 1e-4 of the optimum: |difference| <= 1e-4; below -1e-4 SCIP mis-proved
         agree = (f"{(bnb.cost - scip.cost) / abs(scip.cost):+.1e}"
                  + ("" if not capped else " (SCIP not proven)"))
         print(f"| {entry.name} | {entry.rounds} | {bnb.n_binary} | {bnb.solve_time * 1e3:.0f}"
-              f"{'' if bnb.status == 'optimal' else ' (' + str(bnb.status) + ')'} | {bnb.nodes} | "
+              f"{'' if bnb.status == 'optimal' else ' (' + str(bnb.status) + ')'} | "
+              f"{one.solve_time * 1e3:.0f} | {bnb.nodes} | "
               f"{'>=' if capped else ''}{scip.solve_time * 1e3:.0f} | {scip.nodes} | "
               f"{bnb.solve_time / scip.solve_time:.3f} | {agree} |")
     times = [bnb.solve_time for _, bnb, _ in rows]
@@ -214,6 +227,9 @@ def suite(args: argparse.Namespace) -> None:
     total_bnb, total_scip = sum(times), sum(scip.solve_time for _, _, scip in rows)
     print(f"\nB&B worst {times[worst] * 1e3:.0f} ms ({rows[worst][0].name}), median {median * 1e3:.0f} ms; "
           f"all terrains {total_bnb:.1f} s against SCIP's {total_scip:.1f} s ({total_bnb / total_scip:.3f}x)")
+    alone = [plan.solve_time for plan in single]
+    print(f"with 1 thread: worst {max(alone) * 1e3:.0f} ms, median {statistics.median(alone) * 1e3:.0f} ms, "
+          f"all {sum(alone):.1f} s ({sum(alone) / total_bnb:.2f}x the default's time)")
     within = sum(t <= TARGET for t in times)
     print(f"targets: every terrain <= {TARGET * 1e3:.0f} ms: {'met' if times[worst] <= TARGET else 'NOT met'}"
           f" ({within} of {len(times)}); median <= {SUITE_MEDIAN_TARGET * 1e3:.0f} ms: "

@@ -6,6 +6,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import clarabel
 import numpy as np
@@ -121,10 +122,10 @@ class NodeSolver:
             a, b = self._prepare_reduction(a, b)
             self._prepare_updates(a)
             self.settings.presolve_enable = False   # presolve would change the rows between nodes
-            self.solver = clarabel.DefaultSolver(self.P_free, self.q_free, self.A, b, self.cones,
-                                                 self.settings)
-            self._sent = (self.A.data.copy(), b.copy())   # the data the solver holds
-            if not self.solver.is_data_update_allowed():
+            self._root = (self.A.data.copy(), b.copy())
+            solver = clarabel.DefaultSolver(self.P_free, self.q_free, self.A, b, self.cones, self.settings)
+            self._instances: list[list] = [[solver, self._root]]   # [solver, the data it holds]
+            if not solver.is_data_update_allowed():
                 self.fixed_structure = False
             else:
                 self._prepare_slices(root)
@@ -304,23 +305,11 @@ class NodeSolver:
     def solve(self, allowed: dict[tuple[int, int], frozenset]) -> tuple[float, np.ndarray, np.ndarray] | None:
         """(bound, x, extra) of the node's relaxation, ``extra`` the flows' columns, or None when
         it is infeasible."""
-        form = self.form
         if self.fixed_structure:
             if self.infeasible:
                 return None
-            vals, b = self._update_data(allowed)
-            # only the entries that differ from the last node's: a full update of A costs
-            # ~0.7 ms, most of a node's set-up, and successive nodes differ in a few toes' hulls
-            changed_a, changed_b = np.flatnonzero(vals != self._sent[0]), np.flatnonzero(b != self._sent[1])
-            self.solver.update(A=(changed_a, vals[changed_a]), b=(changed_b, b[changed_b]))
-            self._sent = (vals, b)
-            solution = self.solver.solve()
             self.solves += 1
-            if status_of(str(solution.status)) is not Status.OPTIMAL:
-                return None
-            x = np.empty(self.n_total)
-            x[self.free], x[self.pinned] = np.asarray(solution.x), self.t
-            return float(solution.obj_val) + self.const_free, x[:form.n], x[form.n:]
+            return self.result(self.load(0, allowed).solve())
         (rows, cols, vals), b, cones = self._assemble(allowed)
         a = sp.csc_matrix((vals, (rows, cols)), shape=(len(b), self.n_total))
         solution = clarabel.DefaultSolver(self.P, self.cost[1], a, b, cones, self.settings).solve()
@@ -328,7 +317,31 @@ class NodeSolver:
         if status_of(str(solution.status)) is not Status.OPTIMAL:
             return None
         x = np.asarray(solution.x)
-        return float(solution.obj_val) + self.cost[2], x[:form.n], x[form.n:]
+        return float(solution.obj_val) + self.cost[2], x[:self.form.n], x[self.form.n:]
+
+    def load(self, instance: int, allowed: dict) -> clarabel.DefaultSolver:
+        """Clarabel solver number ``instance`` (one per thread that solves nodes; made when first
+        asked for) holding the node's data, to be solved by its ``solve()`` (which releases the
+        GIL) and read by :meth:`result`. Only where the nodes share one structure."""
+        while len(self._instances) <= instance:   # a new instance starts from the root's data
+            self._instances.append([clarabel.DefaultSolver(self.P_free, self.q_free, self.A, self._root[1],
+                                                           self.cones, self.settings), self._root])
+        solver, sent = self._instances[instance]
+        vals, b = self._update_data(allowed)
+        # only the entries that differ from the last node's: a full update of A costs
+        # ~0.7 ms, most of a node's set-up, and successive nodes differ in a few toes' hulls
+        changed_a, changed_b = np.flatnonzero(vals != sent[0]), np.flatnonzero(b != sent[1])
+        solver.update(A=(changed_a, vals[changed_a]), b=(changed_b, b[changed_b]))
+        self._instances[instance][1] = (vals, b)
+        return solver
+
+    def result(self, solution) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """:meth:`solve`'s answer from the Clarabel solution of a node :meth:`load` loaded."""
+        if status_of(str(solution.status)) is not Status.OPTIMAL:
+            return None
+        x = np.empty(self.n_total)
+        x[self.free], x[self.pinned] = np.asarray(solution.x), self.t
+        return float(solution.obj_val) + self.const_free, x[:self.form.n], x[self.form.n:]
 
     def spread_key(self, extra: np.ndarray, allowed: dict) -> tuple[int, int] | None:
         """The (round, toe) whose flow weights are spread the most over its allowed regions (the
@@ -416,8 +429,65 @@ def warm_node(form: Formulation, root: dict, regions) -> dict | None:
     return node
 
 
+class Lookahead:
+    """Solves, on helper threads, the nodes the best-first search will take next, while it goes on.
+
+    Clarabel releases the GIL while it solves, so a node solved on a helper thread overlaps the
+    search's own solve and its Python (branching, propagation). The search itself does not change:
+    it takes its nodes in the same order and uses a look-ahead's relaxation only when it takes
+    that node, so the plan, its proof and its node count are the same for any number of threads
+    (each thread has its own Clarabel solver, loaded with the same data). A look-ahead is wasted
+    where an incumbent found meanwhile prunes its node; :attr:`wasted` counts those.
+    """
+
+    def __init__(self, solver: NodeSolver, threads: int) -> None:
+        self.solver = solver
+        usable = solver.fixed_structure and not solver.infeasible and threads > 1
+        self.pool = ThreadPoolExecutor(threads - 1, thread_name_prefix="bnb") if usable else None
+        self.idle = list(range(1, threads)) if usable else []
+        """The solver instances free for a look-ahead (instance 0 is the search's own); a helper
+        gives its instance back when its solve ends (the solution is a copy)."""
+        self.pending: dict[int, Future] = {}
+        """Per queued node (its counter), its look-ahead solve."""
+        self.wasted = 0
+
+    def take(self, counter: int, allowed: dict) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """The relaxation of the queued node ``counter``: its look-ahead's, else solved now."""
+        if counter not in self.pending:
+            return self.solver.solve(allowed)
+        solution = self.pending.pop(counter).result()
+        self.solver.solves += 1   # a relaxation the search used (the same count for any threads)
+        return self.solver.result(solution)
+
+    def launch(self, queue: list, threshold: float) -> None:
+        """Start look-aheads on the best unsolved nodes of ``queue`` that bound below ``threshold``
+        (those the search has not pruned yet), one per idle instance."""
+        if not self.idle:
+            return
+        for bound, counter, allowed, solved, _ in heapq.nsmallest(len(self.pending) + 8, queue):
+            if solved is not None or counter in self.pending or bound >= threshold:
+                continue
+            instance = self.idle.pop()   # only this thread takes; helpers give back (atomic list ops)
+            solver = self.solver.load(instance, allowed)
+            future = self.pool.submit(solver.solve)
+            future.add_done_callback(lambda _, instance=instance: self.idle.append(instance))
+            self.pending[counter] = future
+            if not self.idle:
+                return
+
+    def __enter__(self) -> Lookahead:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """Stop, once a look-ahead still solving has ended (at most one node's solve): no thread
+        outlives the search (a process forked while one runs could inherit a held lock)."""
+        self.wasted += len(self.pending)
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+
 def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float,
-              warm_start: PosturePlan | None = None) -> PosturePlan:
+              warm_start: PosturePlan | None = None, threads: int = 1) -> PosturePlan:
     """Branch-and-bound over the region of each toe in each round, each node solved by Clarabel.
 
     A node allows each (round, toe) a subset of its candidate regions; its relaxation puts the toe
@@ -438,7 +508,8 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     within ``rel_gap`` of the plan.
 
     ``warm_start``, a previous plan of the problem (a re-plan's current plan), seeds the search
-    with its regions (:func:`warm_node`).
+    with its regions (:func:`warm_node`). ``threads`` > 1 solves the nodes the search takes next on
+    helper threads meanwhile (:class:`Lookahead`): the same plan, sooner.
 
     Where the flows of :mod:`planner.posture.transitions` are in the relaxation, a node whose toes
     all lie in allowed regions may still bound below its plan's own cost (its weights spread over
@@ -455,7 +526,7 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     """
 
     solver = NodeSolver(form)
-    growth = ToeGrowth(form, solver.cost[0])
+    growth = None   # built when the search first branches: a root that is a plan needs none
     propagator = NodePropagator(form)
     boxes = propagator.boxes
     root = {key: frozenset(options) for key, options in form.candidates.items()}
@@ -496,6 +567,10 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
                 worst, worst_distance = key, distance
         return worst
 
+    def prune_above(cost: float) -> float:
+        """The bound from which a node cannot improve on a plan of ``cost`` by more than rel_gap."""
+        return cost - rel_gap * abs(cost) if np.isfinite(cost) else np.inf
+
     def record(cost: float, x: np.ndarray, allowed: dict) -> None:
         if cost < best[0]:
             table = distances(x)
@@ -516,59 +591,66 @@ def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float
     lower_bound = -np.inf
     timed_out = False
     pruned_by_bound = False
-    while queue:
-        if time.perf_counter() - start > time_limit:
-            timed_out = True
-            break
-        bound, _, allowed, solved, node_bounds = heapq.heappop(queue)   # solved: (x, extra, its value)
-        lower_bound = bound
-        if bound >= best[0] - rel_gap * abs(best[0]):   # every node left is as bad: proven
-            lower_bound = min(bound, best[0])
-            pruned_by_bound = True
-            break
-        if solved is None:   # lazily solve the node when it is first taken
-            result = solver.solve(allowed)
-            if result is None:
-                continue
-            node_bound, x, extra = result
-            counter += 1
-            solved = (x, extra, node_bound)
-            heapq.heappush(queue, (max(node_bound, bound), counter, allowed, solved, node_bounds))
-            continue
-        x, extra, node_value = solved
-        worst = branch_key(x, allowed)
-        if worst is None:   # every relaxed toe lies in an allowed region: a plan
-            cost = form.cost_of(x)
-            record(cost, x, allowed)
-            # its cost is the bound unless the flows' weights are still spread (then the bound is
-            # below the plan's own cost): branch on them
-            worst = solver.spread_key(extra, allowed) if cost - bound > rel_gap * abs(cost) else None
-            if worst is None:
-                continue
-        for r in sorted(allowed[worst]):
-            child = dict(allowed)
-            child[worst] = frozenset([r])
-            if not propagate(form, child, boxes, *worst):
-                continue
-            child_bounds = node_bounds
-            if propagator.at_children:
-                tightened = propagator.tighten(child, node_bounds)
-                if tightened is None:
+    with Lookahead(solver, threads) as lookahead:
+        while queue:
+            if time.perf_counter() - start > time_limit:
+                timed_out = True
+                break
+            # solved: (x, extra, its value)
+            bound, node_id, allowed, solved, node_bounds = heapq.heappop(queue)
+            lower_bound = bound
+            if bound >= prune_above(best[0]):   # every node left is as bad: proven
+                lower_bound = min(bound, best[0])
+                pruned_by_bound = True
+                break
+            if solved is None:   # lazily solve the node when it is first taken
+                lookahead.launch(queue, prune_above(best[0]))   # the next ones meanwhile
+                result = lookahead.take(node_id, allowed)
+                if result is None:
                     continue
-                child, child_bounds = tightened
-            signature = frozenset(child.items())
-            if signature in seen:   # the same subproblem, reached by fixing in another order
+                node_bound, x, extra = result
+                counter += 1
+                solved = (x, extra, node_bound)
+                heapq.heappush(queue, (max(node_bound, bound), counter, allowed, solved, node_bounds))
                 continue
-            seen.add(signature)
-            # the child's relaxation costs at least the node's plus the growth of the move onto
-            # the worst of the choices it fixes (0.99: a margin for the node's solve tolerance)
-            fixed = [(key, next(iter(child[key]))) for key in keys
-                     if len(child[key]) == 1 and len(allowed[key]) > 1]
-            least = max((max(growth.least_growth(key, x[form.toe_index(*key)], region),
-                              growth.least_clearance_growth(x, (*key, region)))
-                         for key, region in fixed), default=0.0)
-            counter += 1
-            heapq.heappush(queue, (max(bound, node_value + 0.99 * least), counter, child, None, child_bounds))
+            x, extra, node_value = solved
+            worst = branch_key(x, allowed)
+            if worst is None:   # every relaxed toe lies in an allowed region: a plan
+                cost = form.cost_of(x)
+                record(cost, x, allowed)
+                # its cost is the bound unless the flows' weights are still spread (then the bound is
+                # below the plan's own cost): branch on them
+                worst = solver.spread_key(extra, allowed) if cost - bound > rel_gap * abs(cost) else None
+                if worst is None:
+                    continue
+            if growth is None:
+                growth = ToeGrowth(form, solver.cost[0])
+            for r in sorted(allowed[worst]):
+                child = dict(allowed)
+                child[worst] = frozenset([r])
+                if not propagate(form, child, boxes, *worst):
+                    continue
+                child_bounds = node_bounds
+                if propagator.at_children:
+                    tightened = propagator.tighten(child, node_bounds)
+                    if tightened is None:
+                        continue
+                    child, child_bounds = tightened
+                signature = frozenset(child.items())
+                if signature in seen:   # the same subproblem, reached by fixing in another order
+                    continue
+                seen.add(signature)
+                # the child's relaxation costs at least the node's plus the growth of the move onto
+                # the worst of the choices it fixes (0.99: a margin for the node's solve tolerance)
+                fixed = [(key, next(iter(child[key]))) for key in keys
+                         if len(child[key]) == 1 and len(allowed[key]) > 1]
+                least = max((max(growth.least_growth(key, x[form.toe_index(*key)], region),
+                                  growth.least_clearance_growth(x, (*key, region)))
+                             for key, region in fixed), default=0.0)
+                counter += 1
+                heapq.heappush(queue, (max(bound, node_value + 0.99 * least), counter, child, None,
+                                       child_bounds))
+            lookahead.launch(queue, prune_above(best[0]))
     if best[1] is None:
         if timed_out:
             return not_found_plan(form, Status.TIME_LIMIT, "the branch-and-bound found no plan within "

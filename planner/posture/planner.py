@@ -58,6 +58,9 @@ class PostureSettings:
         solver: the MICP backend, one of :data:`SOLVERS`.
         rel_gap: relative optimality gap at which the MICP stops (proven).
         time_limit: wall-time limit of the solver [s]; the result says when it was hit.
+        threads: threads of the branch-and-bound (``solver="bnb"``): the search and helpers that
+            solve the nodes it takes next (:class:`~planner.posture.bnb.Lookahead`); the plan is
+            the same for any number, 1 runs no helper.
     """
 
     steps: StepBounds = field(default_factory=StepBounds)
@@ -67,6 +70,7 @@ class PostureSettings:
     solver: str = "bnb"
     rel_gap: float = 1e-4
     time_limit: float = 60.0
+    threads: int = 2
 
     def __post_init__(self) -> None:
         if not isinstance(self.steps, StepBounds) or not isinstance(self.weights, PostureWeights):
@@ -80,6 +84,10 @@ class PostureSettings:
             raise InvalidInputError(f"rel_gap must be in [0, 1), got {self.rel_gap}")
         if not np.isfinite(self.time_limit) or self.time_limit <= 0:
             raise InvalidInputError(f"time_limit must be positive [s], got {self.time_limit}")
+        if isinstance(self.threads, bool) or not isinstance(self.threads, (int, np.integer)) \
+                or self.threads < 1:
+            raise InvalidInputError(f"threads must be a positive integer, got {self.threads!r}")
+        object.__setattr__(self, "threads", int(self.threads))
         object.__setattr__(self, "interleaved", bool(self.interleaved))
         object.__setattr__(self, "rel_gap", float(self.rel_gap))
         object.__setattr__(self, "time_limit", float(self.time_limit))
@@ -89,6 +97,8 @@ class PostureSettings:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
+        """What defines the plans these settings make (``threads`` is left out: the same plan for
+        any number, so a plan's stored settings and the keys made from them do not depend on it)."""
         return {"steps": self.steps.to_dict(), "weights": self.weights.to_dict(),
                 "interleaved": self.interleaved, "method": self.method, "solver": self.solver,
                 "rel_gap": self.rel_gap, "time_limit": self.time_limit}
@@ -166,4 +176,4 @@ class PosturePlanner:
             return solve_scip(form, s.rel_gap, s.time_limit, warm_start, began)
         if s.solver == "gurobi":
             return solve_gurobi(form, s.rel_gap, s.time_limit, warm_start, began)
-        return solve_bnb(form, s.rel_gap, s.time_limit, began, warm_start)
+        return solve_bnb(form, s.rel_gap, s.time_limit, began, warm_start, s.threads)

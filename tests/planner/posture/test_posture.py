@@ -22,7 +22,7 @@ from planner import (
     scenarios,
     terrain_suite,
 )
-from planner.posture import COM
+from planner.posture import COM, bnb
 from planner.posture.bnb import NodeSolver
 from planner.posture.hulls import hull_3d, region_hull
 from planner.posture.transitions import transition_flows
@@ -264,6 +264,8 @@ def test_bad_input_raises_with_what_to_change():
         planner.plan({"regions": []}, 3)
     with pytest.raises(InvalidInputError, match="rel_gap"):
         PostureSettings(rel_gap=-1.0)
+    with pytest.raises(InvalidInputError, match="threads"):
+        PostureSettings(threads=0)
     with pytest.raises(InvalidInputError, match="StepBounds.com"):
         StepBounds(com=[0.1, -0.1, 0.1])
     with pytest.raises(InvalidInputError, match="PostureSettings"):
@@ -511,6 +513,28 @@ def test_the_obstacle_plan_keeps_every_leg_off_the_obstacle():
         angles = np.linspace(0, 2 * np.pi, 24)
         rim = params.hip_radius * np.stack([np.cos(angles), np.sin(angles), np.zeros(24)], axis=1)
         assert outside(instant.com + rim @ rotation.T, params.body_thickness / 2), instant.label
+
+
+@pytest.mark.parametrize("name", ["band-5", "steps-1"])
+def test_helper_threads_give_the_same_plan_bit_for_bit(name, monkeypatch):
+    """The look-aheads only solve ahead of the search: the same nodes, plan and proof, and some of
+    the search's relaxations were a helper's (on steps-1 with the transition flows)."""
+    entry = next(entry for entry in terrain_suite(seed=0) if entry.name == name)
+    terrain, rounds = entry.terrain, entry.rounds
+    taken = []
+    take = bnb.Lookahead.take
+
+    def counting_take(self, counter, allowed):
+        taken.append(counter in self.pending)
+        return take(self, counter, allowed)
+    monkeypatch.setattr(bnb.Lookahead, "take", counting_take)
+    alone = planner_with(threads=1).plan(terrain, rounds)
+    assert not any(taken)
+    helped = planner_with(threads=3).plan(terrain, rounds)
+    assert any(taken) and helped.status == alone.status == Status.OPTIMAL
+    assert helped.nodes == alone.nodes > 1 and helped.regions == alone.regions and helped.cost == alone.cost
+    for field in ("com", "rpy", "toes"):
+        np.testing.assert_array_equal(getattr(helped, field), getattr(alone, field))
 
 
 def test_the_search_size_is_reported():
