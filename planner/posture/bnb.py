@@ -3,6 +3,7 @@ convex relaxation solved by Clarabel."""
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 import time
@@ -11,6 +12,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 import clarabel
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import ThreadpoolController
 
 from planner.conic import clarabel_settings, status_of
 from planner.posture.formulation import ROUND_SIZE, RPY, Formulation
@@ -440,6 +442,9 @@ class Lookahead:
     where an incumbent found meanwhile prunes its node; :attr:`wasted` counts those.
     """
 
+    START_AFTER = 8
+    """Relaxations the search solves alone before helpers start."""
+
     def __init__(self, solver: NodeSolver, threads: int) -> None:
         self.solver = solver
         usable = solver.fixed_structure and not solver.infeasible and threads > 1
@@ -461,8 +466,9 @@ class Lookahead:
 
     def launch(self, queue: list, threshold: float) -> None:
         """Start look-aheads on the best unsolved nodes of ``queue`` that bound below ``threshold``
-        (those the search has not pruned yet), one per idle instance."""
-        if not self.idle:
+        (those the search has not pruned yet), one per idle instance, once the search has solved
+        :attr:`START_AFTER` nodes (a smaller search is over before a helper's set-up pays)."""
+        if not self.idle or self.solver.solves < self.START_AFTER:
             return
         for bound, counter, allowed, solved, _ in heapq.nsmallest(len(self.pending) + 8, queue):
             if solved is not None or counter in self.pending or bound >= threshold:
@@ -486,8 +492,24 @@ class Lookahead:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+@functools.cache
+def _blas() -> ThreadpoolController:
+    """The BLAS libraries numpy and scipy loaded (found once: ~1 ms)."""
+    return ThreadpoolController()
+
+
 def solve_bnb(form: Formulation, rel_gap: float, time_limit: float, start: float,
               warm_start: PosturePlan | None = None, threads: int = 1) -> PosturePlan:
+    """:func:`search` with BLAS on one thread: its matrices are small, and OpenBLAS's threads,
+    spinning after each call, took the core a helper solves on (two node solves on two threads
+    took 1.5x as long as one; 1.07x with BLAS on one thread) and a third more CPU time with one
+    thread, for no gain in wall time."""
+    with _blas().limit(limits=1, user_api="blas"):
+        return search(form, rel_gap, time_limit, start, warm_start, threads)
+
+
+def search(form: Formulation, rel_gap: float, time_limit: float, start: float,
+           warm_start: PosturePlan | None = None, threads: int = 1) -> PosturePlan:
     """Branch-and-bound over the region of each toe in each round, each node solved by Clarabel.
 
     A node allows each (round, toe) a subset of its candidate regions; its relaxation puts the toe

@@ -60,7 +60,9 @@ class PostureSettings:
         time_limit: wall-time limit of the solver [s]; the result says when it was hit.
         threads: threads of the branch-and-bound (``solver="bnb"``): the search and helpers that
             solve the nodes it takes next (:class:`~planner.posture.bnb.Lookahead`); the plan is
-            the same for any number, 1 runs no helper.
+            the same for any number, 1 runs no helper. Default 3, the search and two helpers: the
+            search's own thread is mostly Python (branching, propagation) and waiting, so on two
+            cores two helpers keep them busier than one.
     """
 
     steps: StepBounds = field(default_factory=StepBounds)
@@ -70,7 +72,7 @@ class PostureSettings:
     solver: str = "bnb"
     rel_gap: float = 1e-4
     time_limit: float = 60.0
-    threads: int = 2
+    threads: int = 3
 
     def __post_init__(self) -> None:
         if not isinstance(self.steps, StepBounds) or not isinstance(self.weights, PostureWeights):
