@@ -442,7 +442,7 @@ class Lookahead:
     where an incumbent found meanwhile prunes its node; :attr:`wasted` counts those.
     """
 
-    START_AFTER = 8
+    START_AFTER = 20
     """Relaxations the search solves alone before helpers start."""
 
     def __init__(self, solver: NodeSolver, threads: int) -> None:
@@ -467,7 +467,8 @@ class Lookahead:
     def launch(self, queue: list, threshold: float) -> None:
         """Start look-aheads on the best unsolved nodes of ``queue`` that bound below ``threshold``
         (those the search has not pruned yet), one per idle instance, once the search has solved
-        :attr:`START_AFTER` nodes (a smaller search is over before a helper's set-up pays)."""
+        :attr:`START_AFTER` nodes (on smaller searches, e.g. the steps' 13-30, helpers cost more in
+        contention for the cores than they saved)."""
         if not self.idle or self.solver.solves < self.START_AFTER:
             return
         for bound, counter, allowed, solved, _ in heapq.nsmallest(len(self.pending) + 8, queue):
@@ -545,6 +546,8 @@ def search(form: Formulation, rel_gap: float, time_limit: float, start: float,
     would not shorten the search, only a tighter bound would.
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
+    With two helpers (``threads=3``) the 12-round obstacle took 0.96-1.27 s against 1.30-1.31 s
+    alone on a noisy 2-core host (docs/ARCHITECTURE.md, Solvers).
     """
 
     solver = NodeSolver(form)
