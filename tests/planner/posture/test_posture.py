@@ -528,6 +528,7 @@ def test_helper_threads_give_the_same_plan_bit_for_bit(name, monkeypatch):
         taken.append(counter in self.pending)
         return take(self, counter, allowed)
     monkeypatch.setattr(bnb.Lookahead, "take", counting_take)
+    monkeypatch.setattr(bnb.Lookahead, "START_AFTER", 0)   # helpers from the root on: all of it ahead
     alone = planner_with(threads=1).plan(terrain, rounds)
     assert not any(taken)
     helped = planner_with(threads=3).plan(terrain, rounds)
