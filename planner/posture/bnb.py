@@ -439,7 +439,8 @@ class Lookahead:
     it takes its nodes in the same order and uses a look-ahead's relaxation only when it takes
     that node, so the plan, its proof and its node count are the same for any number of threads
     (each thread has its own Clarabel solver, loaded with the same data). A look-ahead is wasted
-    where an incumbent found meanwhile prunes its node; :attr:`wasted` counts those.
+    where an incumbent found meanwhile prunes its node (the 12-round obstacle: 67 of its 90
+    relaxations came from a helper, 4 look-aheads were wasted).
     """
 
     START_AFTER = 20
@@ -454,7 +455,6 @@ class Lookahead:
         gives its instance back when its solve ends (the solution is a copy)."""
         self.pending: dict[int, Future] = {}
         """Per queued node (its counter), its look-ahead solve."""
-        self.wasted = 0
 
     def take(self, counter: int, allowed: dict) -> tuple[float, np.ndarray, np.ndarray] | None:
         """The relaxation of the queued node ``counter``: its look-ahead's, else solved now."""
@@ -488,7 +488,6 @@ class Lookahead:
     def __exit__(self, *exc) -> None:
         """Stop, once a look-ahead still solving has ended (at most one node's solve): no thread
         outlives the search (a process forked while one runs could inherit a held lock)."""
-        self.wasted += len(self.pending)
         if self.pool is not None:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
@@ -546,8 +545,8 @@ def search(form: Formulation, rel_gap: float, time_limit: float, start: float,
     would not shorten the search, only a tighter bound would.
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
-    With two helpers (``threads=3``) the 12-round obstacle took 0.96-1.27 s against 1.30-1.31 s
-    alone on a noisy 2-core host (docs/ARCHITECTURE.md, Solvers).
+    With two helpers (``threads=3``) the 12-round obstacle took 1.35 s against 1.63 s alone in one
+    run of the bench on a noisy 2-core host (2026-12-24; docs/ARCHITECTURE.md, Solvers).
     """
 
     solver = NodeSolver(form)
