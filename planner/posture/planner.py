@@ -61,8 +61,8 @@ class PostureSettings:
         threads: threads of the branch-and-bound (``solver="bnb"``): the search and helpers that
             solve the nodes it takes next (:class:`~planner.posture.bnb.Lookahead`); the plan is
             the same for any number, 1 runs no helper. Default 3, the search and two helpers: the
-            search's own thread is mostly Python (branching, propagation) and waiting, so on two
-            cores two helpers keep them busier than one.
+            search's own thread is mostly Python (branching, propagation) and waiting, and on two
+            cores two helpers beat one on the obstacle climbs (docs/ARCHITECTURE.md, Solvers).
     """
 
     steps: StepBounds = field(default_factory=StepBounds)
