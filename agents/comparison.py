@@ -61,7 +61,9 @@ class Row:
     environment's servo model) knows, and, for ``bc`` and ``dagger``, what the expert that labels
     their data knows (``teacher``: None, the environment's ``expert_knowledge``; ``"payload"`` or
     ``"privileged"``: the drawn payload, or the drawn friction and payload, in the labels, while
-    the learner, trained and evaluated in the nominal environment, sees only its observations)."""
+    the learner, trained and evaluated in the nominal environment, sees only its observations).
+    ``expert_knowledge`` and ``filter_realisation_error`` (the filter's realisation margin) hold
+    for the row's training as for its evaluation."""
 
     name: str
     kind: str
@@ -69,18 +71,35 @@ class Row:
     safety_filter: bool = False
     expert_knowledge: str = "nominal"
     teacher: str | None = None
+    filter_realisation_error: float | str | None = None
 
+    def env_config(self, world: EnvConfig) -> EnvConfig:
+        """The environment of this row in the comparison's ``world``."""
+        return world.replace(action_mode=self.action_mode, safety_filter=self.safety_filter,
+                             expert_knowledge=self.expert_knowledge,
+                             filter_realisation_error=self.filter_realisation_error)
+
+
+# The RL rows act on the forces of the expert that weighs the payload from the measured contact
+# forces, inside a filter that does the same and keeps the transient realisation margin: with the
+# nominal model inside the filter PPO's training episodes sank under heavy payloads (3 of 73, steps,
+# 2026-12-23), with the weighing filter alone one slipped on the lowest friction drawn (mu 0.61,
+# 2.6 kg; 1 of 144), with both none of 144 did; in the internal mode 2 of 73 still slipped
+# (docs/ARCHITECTURE.md, Executed safety).
+_ESTIMATING = dict(expert_knowledge="estimated")
+_MARGIN_FILTER = dict(safety_filter=True, expert_knowledge="estimated", filter_realisation_error="transient")
 
 RANDOMIZED_ROWS = (
     Row("planner (nominal)", "planner"),
+    Row("planner (estimated payload)", "planner", **_ESTIMATING),
     Row("planner (privileged, upper bound)", "planner", expert_knowledge="privileged"),
     Row("bc", "bc"),
     Row("dagger", "dagger"),
-    Row("ppo residual", "ppo", "residual"),
-    Row("ppo residual", "ppo", "residual", safety_filter=True),
-    Row("sac residual", "sac", "residual"),
-    Row("sac residual", "sac", "residual", safety_filter=True),
-    Row("ppo internal", "ppo", "internal", safety_filter=True),
+    Row("ppo residual (estimated payload)", "ppo", "residual", **_ESTIMATING),
+    Row("ppo residual (estimated payload)", "ppo", "residual", **_MARGIN_FILTER),
+    Row("sac residual (estimated payload)", "sac", "residual", **_ESTIMATING),
+    Row("sac residual (estimated payload)", "sac", "residual", **_MARGIN_FILTER),
+    Row("ppo internal (estimated payload)", "ppo", "internal", **_MARGIN_FILTER),
 )
 
 
@@ -111,21 +130,23 @@ PRESETS = {
 }
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
-issue 13. ``"payload-teacher"`` is the whole climb of the angled walls under the same
-randomisation, where the nominal planner fails on 18 of its 100 draws (2026-12-21; those of the
-robustness study's 20 were each a heavy payload on servos softer than modelled): the planners
-(nominal; weighing the payload from the measured contact forces, ``expert_knowledge="estimated"``;
-privileged), and DAgger taught by the nominal expert and, in the residual mode, by an expert that knows the
-drawn payload (the label the correction the payload asks for; the learner sees only its
-observations, which carry the measured contact forces, and so the payload's weight); 100
-episodes per row, so that intervals of rates 10 points apart near 90 % can part."""
+issue 13 and the planner that weighs the payload; its RL rows act on that planner's forces and,
+inside the filter, keep its transient realisation margin. ``"payload-teacher"`` is the whole climb
+of the angled walls under the same randomisation, where the nominal planner fails on 18 of its 100
+draws (2026-12-21; those of the robustness study's 20 were each a heavy payload on servos softer
+than modelled): the planners (nominal; weighing the payload from the measured contact forces,
+``expert_knowledge="estimated"``; privileged), and DAgger taught by the nominal expert and, in the
+residual mode, by an expert that knows the drawn payload (the label the correction the payload asks
+for; the learner sees only its observations, which carry the measured contact forces, and so the
+payload's weight); 100 episodes per row, so that intervals of rates 10 points apart near 90 % can
+part."""
 
 
 def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool, demos: dict):
     """Train the row's learner (``bc``, ``dagger``, ``ppo``, ``sac``) and return it as an agent;
     ``demos`` keeps the expert's demonstrations, recorded once for every supervised row."""
     budget = preset.budget
-    env_config = preset.env.replace(action_mode=row.action_mode, safety_filter=row.safety_filter)
+    env_config = row.env_config(preset.env)
     folder = run_dir / (row.name.replace(" ", "_") + ("_filter" if row.safety_filter else ""))
     if row.kind in ("bc", "dagger"):
         env = make_env(env_config)
@@ -167,9 +188,8 @@ def run_comparison(preset: Preset, run_dir: str | Path, seed: int = 0, backend: 
         agent = (PlannerAgent() if row.kind == "planner"
                  else _learner(row, preset, run_dir, seed, progress, demos))
         agent.name = row.name
-        config = preset.env.replace(action_mode=row.action_mode, expert_knowledge=row.expert_knowledge)
         results.append(evaluate(agent, episodes=preset.budget.episodes, seed=seed, filter=row.safety_filter,
-                                env_config=config, progress=progress, backend=backend))
+                                env_config=row.env_config(preset.env), progress=progress, backend=backend))
     (run_dir / "preset.json").write_text(json.dumps(dataclasses.asdict(preset), indent=1, default=str))
     world = "randomised" if preset.env.randomize else "nominal"
     horizon = f"first {preset.env.rounds} rounds" if preset.env.rounds else "whole plan"
@@ -177,4 +197,8 @@ def run_comparison(preset: Preset, run_dir: str | Path, seed: int = 0, backend: 
              f"{preset.budget.describe()}")
     if preset.env.settings:
         title += ". Settings: " + ", ".join(f"{name}={value}" for name, value in preset.env.settings)
+    margins = sorted({str(row.filter_realisation_error) for row in preset.rows
+                      if row.safety_filter and row.filter_realisation_error is not None})
+    if margins:
+        title += ". The filter's realisation margin: " + ", ".join(margins)
     return write_report(results, run_dir, title=title)

@@ -33,6 +33,9 @@ class EnvConfig:
             ``"privileged"`` (an upper bound).
         projection_solver: how the expert's and the filter's projections are solved,
             ``"clarabel"`` or ``"generated"`` (``climb_env.EnvSettings``).
+        filter_realisation_error: the safety filter's realisation margin
+            (``climb_env.SafetyFilter``'s ``realisation_error``): None (none), a radius [N],
+            ``"measured"`` or ``"transient"``.
         settings: further ``climb_env.EnvSettings`` fields for every environment made, e.g.
             ``{"expert_realisation_margin": 0.0}`` (a lever on or off through a whole comparison);
             a mapping, stored as sorted (name, value) pairs so that the config stays hashable. A
@@ -50,6 +53,7 @@ class EnvConfig:
     action_mode: str = "forces"
     expert_knowledge: str = "nominal"
     projection_solver: str = "clarabel"
+    filter_realisation_error: float | str | None = None
     settings: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
@@ -70,9 +74,21 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.max_episode_steps must be positive, got {self.max_episode_steps}")
         if self.rounds is not None and self.rounds < 1:
             raise ValueError(f"EnvConfig.rounds must be positive, got {self.rounds}")
+        if not _is_realisation_error(self.filter_realisation_error):
+            raise ValueError("EnvConfig.filter_realisation_error must be None, a force >= 0 [N], "
+                             f"'measured' or 'transient', got {self.filter_realisation_error!r}")
 
     def replace(self, **changes) -> EnvConfig:
         return EnvConfig(**{**asdict(self), **changes})
+
+
+def _is_realisation_error(value) -> bool:
+    """Whether ``value`` is a radius :class:`climb_env.SafetyFilter` takes as ``realisation_error``."""
+    from climb_env.safety_filter import REALISATION_MODES
+
+    if value is None or value in REALISATION_MODES:
+        return True
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value < float("inf")
 
 
 def _config_keywords() -> set[str]:
@@ -95,7 +111,8 @@ def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
         kwargs["max_episode_steps"] = config.max_episode_steps
     env = gym.make(ENV_ID, **kwargs)
     if config.safety_filter:
-        env = SafetyFilter(env, s_mu=config.s_mu, s_tau=config.s_tau)
+        env = SafetyFilter(env, s_mu=config.s_mu, s_tau=config.s_tau,
+                           realisation_error=config.filter_realisation_error)
     return env
 
 

@@ -16,7 +16,7 @@ def test_the_randomized_preset_trains_and_evaluates_every_row(tmp_path):
     saved = json.loads((tmp_path / "preset.json").read_text())
     assert saved["env"]["randomize"] is True and saved["budget"]["episodes"] == 1
     # every learner is saved where the next session can evaluate it again
-    assert (tmp_path / "ppo_internal_filter" / "model.zip").exists()
+    assert (tmp_path / "ppo_internal_(estimated_payload)_filter" / "model.zip").exists()
     assert (tmp_path / "dagger" / "model.zip").exists()
 
 

@@ -32,3 +32,19 @@ def test_an_unknown_or_invalid_setting_fails_when_the_config_is_made():
         EnvConfig(settings={"expert_realisation_margins": 3.0})
     with pytest.raises(ValueError, match="EnvSettings.expert_realisation_margin"):
         EnvConfig(settings={"expert_realisation_margin": -1.0})
+
+
+def test_the_filters_realisation_margin_reaches_the_filter_and_a_bad_one_is_refused():
+    env = make_env(EnvConfig(scenario="parallel", safety_filter=True, filter_realisation_error="transient"))
+    try:
+        assert env.realisation_error == "transient" and env.measured_realisation
+    finally:
+        env.close()
+    plain = make_env(EnvConfig(scenario="parallel", safety_filter=True))
+    try:
+        assert plain.realisation_error is None
+    finally:
+        plain.close()
+    for bad in ("transeint", -1.0, True):
+        with pytest.raises(ValueError, match="filter_realisation_error"):
+            EnvConfig(safety_filter=True, filter_realisation_error=bad)
