@@ -80,16 +80,28 @@ class Row:
                              filter_realisation_error=self.filter_realisation_error)
 
 
-# The RL rows act on the forces of the expert that weighs the payload from the measured contact
-# forces, inside a filter that does the same and keeps the transient realisation margin: with the
-# nominal model inside the filter PPO's training episodes sank under heavy payloads (3 of 73, steps,
+RANDOMIZED_ROWS = (
+    Row("planner (nominal)", "planner"),
+    Row("planner (privileged, upper bound)", "planner", expert_knowledge="privileged"),
+    Row("bc", "bc"),
+    Row("dagger", "dagger"),
+    Row("ppo residual", "ppo", "residual"),
+    Row("ppo residual", "ppo", "residual", safety_filter=True),
+    Row("sac residual", "sac", "residual"),
+    Row("sac residual", "sac", "residual", safety_filter=True),
+    Row("ppo internal", "ppo", "internal", safety_filter=True),
+)
+
+# The RL rows on the forces of the expert that weighs the payload from the measured contact forces,
+# inside a filter that does the same and keeps the transient realisation margin: with the nominal
+# model inside the filter PPO's training episodes sank under heavy payloads (3 of 73, steps,
 # 2026-12-23), with the weighing filter alone one slipped on the lowest friction drawn (mu 0.61,
 # 2.6 kg; 1 of 144), with both none of 144 did; in the internal mode 2 of 73 still slipped
 # (docs/ARCHITECTURE.md, Executed safety).
 _ESTIMATING = dict(expert_knowledge="estimated")
 _MARGIN_FILTER = dict(safety_filter=True, expert_knowledge="estimated", filter_realisation_error="transient")
 
-RANDOMIZED_ROWS = (
+ESTIMATED_ROWS = (
     Row("planner (nominal)", "planner"),
     Row("planner (estimated payload)", "planner", **_ESTIMATING),
     Row("planner (privileged, upper bound)", "planner", expert_knowledge="privileged"),
@@ -123,15 +135,19 @@ TEACHER_ROWS = (
     Row("dagger residual (payload teacher)", "dagger", "residual", teacher="payload"),
 )
 
+_STEPS_RANDOMIZED = EnvConfig(scenario="steps", randomize=True, rounds=2)
+
 PRESETS = {
-    "randomized": Preset(EnvConfig(scenario="steps", randomize=True, rounds=2)),
+    "randomized": Preset(_STEPS_RANDOMIZED),
+    "randomized-estimated": Preset(_STEPS_RANDOMIZED, rows=ESTIMATED_ROWS),
     "payload-teacher": Preset(EnvConfig(scenario="angled", randomize=True), Budget(episodes=100),
                               TEACHER_ROWS),
 }
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
-issue 13 and the planner that weighs the payload; its RL rows act on that planner's forces and,
-inside the filter, keep its transient realisation margin. ``"payload-teacher"`` is the whole climb
+issue 13. ``"randomized-estimated"`` is the same world with the planner that weighs the payload
+added, and the RL rows acting on its forces and, inside the filter, keeping the transient
+realisation margin. ``"payload-teacher"`` is the whole climb
 of the angled walls under the same randomisation, where the nominal planner fails on 18 of its 100
 draws (2026-12-21; those of the robustness study's 20 were each a heavy payload on servos softer
 than modelled): the planners (nominal; weighing the payload from the measured contact forces,

@@ -1,6 +1,6 @@
 import json
 
-from agents import PRESETS, Budget, run_comparison
+from agents import PRESETS, Budget, make_env, run_comparison
 
 TINY = Budget(demo_episodes=1, bc_epochs=1, dagger_iterations=1, dagger_episodes=1, ppo_timesteps=64,
               sac_timesteps=64, episodes=1)
@@ -16,7 +16,7 @@ def test_the_randomized_preset_trains_and_evaluates_every_row(tmp_path):
     saved = json.loads((tmp_path / "preset.json").read_text())
     assert saved["env"]["randomize"] is True and saved["budget"]["episodes"] == 1
     # every learner is saved where the next session can evaluate it again
-    assert (tmp_path / "ppo_internal_(estimated_payload)_filter" / "model.zip").exists()
+    assert (tmp_path / "ppo_internal_filter" / "model.zip").exists()
     assert (tmp_path / "dagger" / "model.zip").exists()
 
 
@@ -32,3 +32,18 @@ def test_the_payload_teacher_preset_trains_its_students_in_the_nominal_environme
     for row in preset.rows:
         assert f"| {row.name} | off | 1 |" in table, row
     assert (tmp_path / "dagger_residual_(payload_teacher)" / "model.zip").exists()
+
+
+def test_the_estimated_preset_trains_its_rl_rows_with_the_weighing_expert_and_the_margin_filter():
+    preset = PRESETS["randomized-estimated"]
+    rl_rows = [row for row in preset.rows if row.kind in ("ppo", "sac")]
+    assert len(rl_rows) == 5 and all(row.expert_knowledge == "estimated" for row in rl_rows)
+    filtered = [row for row in rl_rows if row.safety_filter]
+    assert len(filtered) == 3 and all(row.filter_realisation_error == "transient" for row in filtered)
+    env = make_env(filtered[0].env_config(preset.env.replace(rounds=1)))
+    try:  # the environment a row trains in is the one it is evaluated in
+        assert env.realisation_error == "transient"
+        assert env.unwrapped.settings.expert_knowledge == "estimated"
+        assert env.unwrapped.settings.action_mode == "residual"
+    finally:
+        env.close()
