@@ -97,7 +97,7 @@ RANDOMIZED_ROWS = (
 # model inside the filter PPO's training episodes sank under heavy payloads (3 of 73, steps,
 # 2026-12-23), with the weighing filter alone one slipped on the lowest friction drawn (mu 0.61,
 # 2.6 kg; 1 of 144), with both none of 144 did; in the internal mode 2 of 73 still slipped
-# (docs/ARCHITECTURE.md, Executed safety).
+# (docs/ARCHITECTURE.md, Executed safety; this preset's own training falls: README, Results).
 _ESTIMATING = dict(expert_knowledge="estimated")
 _MARGIN_FILTER = dict(safety_filter=True, expert_knowledge="estimated", filter_realisation_error="transient")
 
@@ -147,15 +147,14 @@ PRESETS = {
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
 issue 13. ``"randomized-estimated"`` is the same world with the planner that weighs the payload
 added, and the RL rows acting on its forces and, inside the filter, keeping the transient
-realisation margin. ``"payload-teacher"`` is the whole climb
-of the angled walls under the same randomisation, where the nominal planner fails on 18 of its 100
-draws (2026-12-21; those of the robustness study's 20 were each a heavy payload on servos softer
-than modelled): the planners (nominal; weighing the payload from the measured contact forces,
-``expert_knowledge="estimated"``; privileged), and DAgger taught by the nominal expert and, in the
-residual mode, by an expert that knows the drawn payload (the label the correction the payload asks
-for; the learner sees only its observations, which carry the measured contact forces, and so the
-payload's weight); 100 episodes per row, so that intervals of rates 10 points apart near 90 % can
-part."""
+realisation margin. ``"payload-teacher"`` is the whole climb of the angled walls under the same
+randomisation, where the nominal planner fails on 18 of its 100 draws (2026-12-21; those of the
+robustness study's 20 were each a heavy payload on servos softer than modelled): the planners
+(nominal; weighing the payload from the measured contact forces, ``expert_knowledge="estimated"``;
+privileged), and DAgger taught by the nominal expert and, in the residual mode, by an expert that
+knows the drawn payload (the label the correction the payload asks for; the learner sees only its
+observations, which carry the measured contact forces, and so the payload's weight); 100 episodes
+per row, so that intervals of rates 10 points apart near 90 % can part."""
 
 
 def _learner(row: Row, preset: Preset, run_dir: Path, seed: int, progress: bool, demos: dict):

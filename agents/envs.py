@@ -74,21 +74,14 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.max_episode_steps must be positive, got {self.max_episode_steps}")
         if self.rounds is not None and self.rounds < 1:
             raise ValueError(f"EnvConfig.rounds must be positive, got {self.rounds}")
-        if not _is_realisation_error(self.filter_realisation_error):
+        from climb_env.safety_filter import is_realisation_error
+
+        if not is_realisation_error(self.filter_realisation_error):
             raise ValueError("EnvConfig.filter_realisation_error must be None, a force >= 0 [N], "
                              f"'measured' or 'transient', got {self.filter_realisation_error!r}")
 
     def replace(self, **changes) -> EnvConfig:
         return EnvConfig(**{**asdict(self), **changes})
-
-
-def _is_realisation_error(value) -> bool:
-    """Whether ``value`` is a radius :class:`climb_env.SafetyFilter` takes as ``realisation_error``."""
-    from climb_env.safety_filter import REALISATION_MODES
-
-    if value is None or value in REALISATION_MODES:
-        return True
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value < float("inf")
 
 
 def _config_keywords() -> set[str]:

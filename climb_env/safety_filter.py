@@ -96,6 +96,15 @@ REALISATION_MODES = ("measured", "transient")
 """The ``realisation_error`` values that read the radius from the execution."""
 
 
+def is_realisation_error(value: Any) -> bool:
+    """Whether :class:`SafetyFilter` takes ``value`` as its ``realisation_error``: None, a finite
+    force >= 0 [N] or one of :data:`REALISATION_MODES`."""
+    if value is None or (isinstance(value, str) and value in REALISATION_MODES):
+        return True
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and math.isfinite(value) and value >= 0)
+
+
 class SafetyFilter(gym.ActionWrapper):
     """Projects each proposed action of a ``TwoWallClimb-v0`` environment onto the safe force set.
 
@@ -157,14 +166,12 @@ class SafetyFilter(gym.ActionWrapper):
         if not self.max_force_change > 0:
             raise InvalidValueError("SafetyFilter max_force_change", max_force_change,
                                     "be a positive force [N] per control step (None: no rate bound)")
-        self.measured_realisation = (isinstance(realisation_error, str)
-                                     and realisation_error in REALISATION_MODES)
+        if not is_realisation_error(realisation_error):
+            raise InvalidValueError("SafetyFilter realisation_error", realisation_error,
+                                    "be None, a force >= 0 [N], 'measured' or 'transient'")
+        self.measured_realisation = isinstance(realisation_error, str)
         if not self.measured_realisation:
-            fixed = 0.0 if realisation_error is None else realisation_error
-            if not isinstance(fixed, numbers.Real) or not (math.isfinite(fixed) and fixed >= 0):
-                raise InvalidValueError("SafetyFilter realisation_error", realisation_error,
-                                        "be None, a force >= 0 [N], 'measured' or 'transient'")
-            self._fixed_realisation = float(fixed)
+            self._fixed_realisation = 0.0 if realisation_error is None else float(realisation_error)
         self.realisation_error = realisation_error
         self.realised_s_mu = float(realised_s_mu)
         hz = base.settings.control_hz if hasattr(base, "settings") else 30.0
