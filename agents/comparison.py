@@ -62,8 +62,8 @@ class Row:
     their data knows (``teacher``: None, the environment's ``expert_knowledge``; ``"payload"`` or
     ``"privileged"``: the drawn payload, or the drawn friction and payload, in the labels, while
     the learner, trained and evaluated in the nominal environment, sees only its observations).
-    ``expert_knowledge`` and ``filter_realisation_error`` (the filter's realisation margin) hold
-    for the row's training as for its evaluation."""
+    ``expert_knowledge``, ``filter_realisation_error`` and ``filter_realised_s_mu`` (the filter's
+    realisation margin) hold for the row's training as for its evaluation."""
 
     name: str
     kind: str
@@ -72,12 +72,14 @@ class Row:
     expert_knowledge: str = "nominal"
     teacher: str | None = None
     filter_realisation_error: float | str | None = None
+    filter_realised_s_mu: float = 1.3
 
     def env_config(self, world: EnvConfig) -> EnvConfig:
         """The environment of this row in the comparison's ``world``."""
         return world.replace(action_mode=self.action_mode, safety_filter=self.safety_filter,
                              expert_knowledge=self.expert_knowledge,
-                             filter_realisation_error=self.filter_realisation_error)
+                             filter_realisation_error=self.filter_realisation_error,
+                             filter_realised_s_mu=self.filter_realised_s_mu)
 
 
 RANDOMIZED_ROWS = (
@@ -212,7 +214,8 @@ def run_comparison(preset: Preset, run_dir: str | Path, seed: int = 0, backend: 
              f"{preset.budget.describe()}")
     if preset.env.settings:
         title += ". Settings: " + ", ".join(f"{name}={value}" for name, value in preset.env.settings)
-    margins = sorted({str(row.filter_realisation_error) for row in preset.rows
+    margins = sorted({f"{row.filter_realisation_error} at S_mu {row.filter_realised_s_mu}"
+                      for row in preset.rows
                       if row.safety_filter and row.filter_realisation_error is not None})
     if margins:
         title += ". The filter's realisation margin: " + ", ".join(margins)
