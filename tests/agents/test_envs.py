@@ -38,8 +38,16 @@ def test_the_filters_realisation_margin_reaches_the_filter_and_a_bad_one_is_refu
     env = make_env(EnvConfig(scenario="parallel", safety_filter=True, filter_realisation_error="transient"))
     try:
         assert env.realisation_error == "transient" and env.measured_realisation
+        assert env.realised_s_mu == 1.3   # the filter's own default
     finally:
         env.close()
+    fixed = make_env(EnvConfig(scenario="parallel", safety_filter=True, filter_realisation_error=8.0,
+                               filter_realised_s_mu=1.8))
+    try:
+        assert fixed.realisation_error == 8.0 and not fixed.measured_realisation
+        assert fixed.realised_s_mu == 1.8 and fixed.realisation_radius == 8.0
+    finally:
+        fixed.close()
     plain = make_env(EnvConfig(scenario="parallel", safety_filter=True))
     try:
         assert plain.realisation_error is None
@@ -48,3 +56,5 @@ def test_the_filters_realisation_margin_reaches_the_filter_and_a_bad_one_is_refu
     for bad in ("transeint", -1.0, True):
         with pytest.raises(ValueError, match="filter_realisation_error"):
             EnvConfig(safety_filter=True, filter_realisation_error=bad)
+    with pytest.raises(ValueError, match="filter_realised_s_mu"):
+        EnvConfig(safety_filter=True, filter_realisation_error=8.0, filter_realised_s_mu=0.5)
