@@ -95,13 +95,15 @@ RANDOMIZED_ROWS = (
 )
 
 # The RL rows on the forces of the expert that weighs the payload from the measured contact forces,
-# inside a filter that does the same and keeps the transient realisation margin: with the nominal
-# model inside the filter PPO's training episodes sank under heavy payloads (3 of 73, steps,
-# 2026-12-23), with the weighing filter alone one slipped on the lowest friction drawn (mu 0.61,
-# 2.6 kg; 1 of 144), with both none of 144 did; in the internal mode 2 of 73 still slipped
-# (docs/ARCHITECTURE.md, Executed safety; this preset's own training falls: README, Results).
+# inside a filter that does the same and keeps the paper's S_mu for every force within 8 N of its
+# command (the realisation margin at S_mu 1.8, not 1.3: at the lowest friction drawn, mu 0.6, the
+# nominal mu 1.0 over 1.3 is beyond the true cone). Training inside the filter, steps, 15,360 steps
+# per seed: the nominal filter 3 falls in 73 (each sinking under a payload), the payload weighed
+# 1 in 144 (a slip at mu 0.61), with the transient margin at 1.3 0 in 144 but 2 of 73 in the
+# internal mode, with this margin 0 in 72 in either mode (docs/ARCHITECTURE.md, Executed safety).
 _ESTIMATING = dict(expert_knowledge="estimated")
-_MARGIN_FILTER = dict(safety_filter=True, expert_knowledge="estimated", filter_realisation_error="transient")
+_MARGIN_FILTER = dict(safety_filter=True, expert_knowledge="estimated", filter_realisation_error=8.0,
+                      filter_realised_s_mu=1.8)
 
 ESTIMATED_ROWS = (
     Row("planner (nominal)", "planner"),
@@ -148,8 +150,8 @@ PRESETS = {
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
 issue 13. ``"randomized-estimated"`` is the same world with the planner that weighs the payload
-added, and the RL rows acting on its forces and, inside the filter, keeping the transient
-realisation margin. ``"payload-teacher"`` is the whole climb of the angled walls under the same
+added, and the RL rows acting on its forces and, inside the filter, keeping S_mu 1.8 for every
+force within 8 N of the command. ``"payload-teacher"`` is the whole climb of the angled walls under the same
 randomisation, where the nominal planner fails on 18 of its 100 draws (2026-12-21; those of the
 robustness study's 20 were each a heavy payload on servos softer than modelled): the planners
 (nominal; weighing the payload from the measured contact forces, ``expert_knowledge="estimated"``;

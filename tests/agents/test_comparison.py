@@ -39,10 +39,10 @@ def test_the_estimated_preset_trains_its_rl_rows_with_the_weighing_expert_and_th
     rl_rows = [row for row in preset.rows if row.kind in ("ppo", "sac")]
     assert len(rl_rows) == 5 and all(row.expert_knowledge == "estimated" for row in rl_rows)
     filtered = [row for row in rl_rows if row.safety_filter]
-    assert len(filtered) == 3 and all(row.filter_realisation_error == "transient" for row in filtered)
+    assert len(filtered) == 3 and all(row.filter_realisation_error == 8.0 for row in filtered)
     env = make_env(filtered[0].env_config(preset.env.replace(rounds=1)))
     try:  # the environment a row trains in is the one it is evaluated in
-        assert env.realisation_error == "transient"
+        assert env.realisation_error == 8.0 and env.realised_s_mu == 1.8
         assert env.unwrapped.settings.expert_knowledge == "estimated"
         assert env.unwrapped.settings.action_mode == "residual"
     finally:
