@@ -32,7 +32,10 @@ by the nearest forces (least squares, :class:`planner.ForceProjector`) that
   Dropped, and reported, where the margin and the safe set do not meet. Off by default: under
   randomisation PPO trained from scratch inside the filter fell in 8 of 161 training episodes
   with "transient" (6 of them the body sinking below its plan, not a slip), 1 of 157 without
-  (docs/ARCHITECTURE.md, Executed safety).
+  (docs/ARCHITECTURE.md, Executed safety). With the payload weighed (``expert_knowledge=
+  "estimated"``), a fixed radius of 8 N at ``realised_s_mu=1.8`` trained PPO and SAC in the
+  residual mode and PPO in the internal mode without a fall (``agents.PRESETS
+  ["randomized-estimated"]``).
 
 What the filter guarantees is the commanded forces, and, as far as the execution misses them by
 no more than the radius, ``realised_s_mu`` for the realised ones; the environment realises them
