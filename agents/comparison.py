@@ -72,7 +72,7 @@ class Row:
     expert_knowledge: str = "nominal"
     teacher: str | None = None
     filter_realisation_error: float | str | None = None
-    filter_realised_s_mu: float = 1.3
+    filter_realised_s_mu: float | None = None
 
     def env_config(self, world: EnvConfig) -> EnvConfig:
         """The environment of this row in the comparison's ``world``."""
@@ -216,7 +216,8 @@ def run_comparison(preset: Preset, run_dir: str | Path, seed: int = 0, backend: 
              f"{preset.budget.describe()}")
     if preset.env.settings:
         title += ". Settings: " + ", ".join(f"{name}={value}" for name, value in preset.env.settings)
-    margins = sorted({f"{row.filter_realisation_error} at S_mu {row.filter_realised_s_mu}"
+    margins = sorted({f"{row.filter_realisation_error}"
+                      + (f" at S_mu {row.filter_realised_s_mu}" if row.filter_realised_s_mu else "")
                       for row in preset.rows
                       if row.safety_filter and row.filter_realisation_error is not None})
     if margins:

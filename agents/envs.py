@@ -37,7 +37,7 @@ class EnvConfig:
             (``climb_env.SafetyFilter``'s ``realisation_error``): None (none), a radius [N],
             ``"measured"`` or ``"transient"``.
         filter_realised_s_mu: the friction safety factor every force within that radius of the
-            filter's command keeps (``SafetyFilter``'s ``realised_s_mu``, >= 1).
+            filter's command keeps (``SafetyFilter``'s ``realised_s_mu``, >= 1; None: its default).
         settings: further ``climb_env.EnvSettings`` fields for every environment made, e.g.
             ``{"expert_realisation_margin": 0.0}`` (a lever on or off through a whole comparison);
             a mapping, stored as sorted (name, value) pairs so that the config stays hashable. A
@@ -56,7 +56,7 @@ class EnvConfig:
     expert_knowledge: str = "nominal"
     projection_solver: str = "clarabel"
     filter_realisation_error: float | str | None = None
-    filter_realised_s_mu: float = 1.3
+    filter_realised_s_mu: float | None = None
     settings: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
@@ -71,7 +71,7 @@ class EnvConfig:
         # stores them (a list as a tuple, a timing dict as a GaitTiming), so that they hash.
         checked = EnvSettings().replace(**given)
         object.__setattr__(self, "settings", tuple((name, getattr(checked, name)) for name in sorted(given)))
-        if self.s_mu < 1 or self.s_tau < 1 or self.filter_realised_s_mu < 1:
+        if self.s_mu < 1 or self.s_tau < 1 or (self.filter_realised_s_mu or 1) < 1:
             raise ValueError("EnvConfig: s_mu, s_tau and filter_realised_s_mu must be >= 1, got "
                              f"{self.s_mu}, {self.s_tau}, {self.filter_realised_s_mu}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
@@ -108,9 +108,10 @@ def make_env(config: EnvConfig, render_mode: str | None = None) -> gym.Env:
         kwargs["max_episode_steps"] = config.max_episode_steps
     env = gym.make(ENV_ID, **kwargs)
     if config.safety_filter:
+        margin = ({} if config.filter_realised_s_mu is None
+                  else {"realised_s_mu": config.filter_realised_s_mu})
         env = SafetyFilter(env, s_mu=config.s_mu, s_tau=config.s_tau,
-                           realisation_error=config.filter_realisation_error,
-                           realised_s_mu=config.filter_realised_s_mu)
+                           realisation_error=config.filter_realisation_error, **margin)
     return env
 
 
