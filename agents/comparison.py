@@ -100,7 +100,8 @@ RANDOMIZED_ROWS = (
 # nominal mu 1.0 over 1.3 is beyond the true cone). Training inside the filter, steps, 15,360 steps
 # per seed: the nominal filter 3 falls in 73 (each sinking under a payload), the payload weighed
 # 1 in 144 (a slip at mu 0.61), with the transient margin at 1.3 0 in 144 but 2 of 73 in the
-# internal mode, with this margin 0 in 72 in either mode (docs/ARCHITECTURE.md, Executed safety).
+# internal mode, with this margin 0 in 72 in either mode; in this preset's comparison, training
+# seeds 0 and 1, 0 of 374 (docs/ARCHITECTURE.md, Executed safety; README, Results).
 _ESTIMATING = dict(expert_knowledge="estimated")
 _MARGIN_FILTER = dict(safety_filter=True, expert_knowledge="estimated", filter_realisation_error=8.0,
                       filter_realised_s_mu=1.8)
