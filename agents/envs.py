@@ -71,7 +71,8 @@ class EnvConfig:
         # stores them (a list as a tuple, a timing dict as a GaitTiming), so that they hash.
         checked = EnvSettings().replace(**given)
         object.__setattr__(self, "settings", tuple((name, getattr(checked, name)) for name in sorted(given)))
-        if self.s_mu < 1 or self.s_tau < 1 or (self.filter_realised_s_mu or 1) < 1:
+        realised = self.filter_realised_s_mu
+        if self.s_mu < 1 or self.s_tau < 1 or (realised is not None and realised < 1):
             raise ValueError("EnvConfig: s_mu, s_tau and filter_realised_s_mu must be >= 1, got "
                              f"{self.s_mu}, {self.s_tau}, {self.filter_realised_s_mu}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:

@@ -56,5 +56,6 @@ def test_the_filters_realisation_margin_reaches_the_filter_and_a_bad_one_is_refu
     for bad in ("transeint", -1.0, True):
         with pytest.raises(ValueError, match="filter_realisation_error"):
             EnvConfig(safety_filter=True, filter_realisation_error=bad)
-    with pytest.raises(ValueError, match="filter_realised_s_mu"):
-        EnvConfig(safety_filter=True, filter_realisation_error=8.0, filter_realised_s_mu=0.5)
+    for bad in (0.5, 0.0):
+        with pytest.raises(ValueError, match="filter_realised_s_mu"):
+            EnvConfig(safety_filter=True, filter_realisation_error=8.0, filter_realised_s_mu=bad)
