@@ -159,10 +159,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     compare.add_argument("--agents", nargs="+", default=["planner"],
                          help="'planner', 'random', PATH or NAME=PATH (e.g. planner bc=runs/bc/model.zip)")
     compare.add_argument("--preset", default=None,
-                         help="a named comparison ('randomized', 'randomized-estimated', "
-                              "'payload-teacher'): train and compare its rows instead (agents.PRESETS: "
-                              "its world, budgets and rows; --agents, the environment options and "
-                              "--episodes do not apply)")
+                         help="a named comparison of agents.PRESETS (e.g. 'randomized'; a name it "
+                              "lacks lists them): train and compare its rows instead (its world, "
+                              "budgets and rows; --agents, the environment options and --episodes "
+                              "do not apply)")
     _eval_options(compare, 5)
     return parser, sub
 

@@ -103,8 +103,7 @@ RANDOMIZED_ROWS = (
 # internal mode, with this margin 0 in 72 in either mode; in this preset's comparison, training
 # seeds 0 and 1, 0 of 374 (docs/ARCHITECTURE.md, Executed safety; README, Results).
 _ESTIMATING = dict(expert_knowledge="estimated")
-_MARGIN_FILTER = dict(safety_filter=True, expert_knowledge="estimated", filter_realisation_error=8.0,
-                      filter_realised_s_mu=1.8)
+_MARGIN_FILTER = dict(_ESTIMATING, safety_filter=True, filter_realisation_error=8.0, filter_realised_s_mu=1.8)
 
 ESTIMATED_ROWS = (
     Row("planner (nominal)", "planner"),
@@ -151,9 +150,9 @@ PRESETS = {
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
 issue 13. ``"randomized-estimated"`` is the same world with the planner that weighs the payload
-added, and the RL rows acting on its forces and, inside the filter, keeping S_mu 1.8 for every
-force within 8 N of the command. ``"payload-teacher"`` is the whole climb of the angled walls under the same
-randomisation, where the nominal planner fails on 18 of its 100 draws (2026-12-21; those of the
+added, and the RL rows acting on its forces and, inside the filter, keeping S_mu 1.8 for every force
+within 8 N of the command. ``"payload-teacher"`` is the whole climb of the angled walls under the
+same randomisation, where the nominal planner fails on 18 of its 100 draws (2026-12-21; those of the
 robustness study's 20 were each a heavy payload on servos softer than modelled): the planners
 (nominal; weighing the payload from the measured contact forces, ``expert_knowledge="estimated"``;
 privileged), and DAgger taught by the nominal expert and, in the residual mode, by an expert that

@@ -546,7 +546,8 @@ def search(form: Formulation, rel_gap: float, time_limit: float, start: float,
     Because the search is best-first, the first plan within 1 % comes near the end of the search
     (a rounding or diving heuristic found only plans 45 % worse, at the price of extra solves).
     With two helpers (``threads=3``) the 12-round obstacle took 1.35 s against 1.63 s alone in one
-    run of the bench on a noisy 2-core host (2026-12-24; docs/ARCHITECTURE.md, Solvers).
+    run of the bench on a noisy 2-core host, 329 ms against 398 ms on a faster idle one (2026-12-24;
+    docs/ARCHITECTURE.md, Solvers).
     """
 
     solver = NodeSolver(form)
