@@ -14,6 +14,7 @@ import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from agents.agent import ModelAgent
 from agents.bc import BCConfig, train_bc
@@ -63,7 +64,9 @@ class Row:
     ``"privileged"``: the drawn payload, or the drawn friction and payload, in the labels, while
     the learner, trained and evaluated in the nominal environment, sees only its observations).
     ``expert_knowledge``, ``filter_realisation_error`` and ``filter_realised_s_mu`` (the filter's
-    realisation margin) hold for the row's training as for its evaluation."""
+    realisation margin) hold for the row's training as for its evaluation, and so do ``settings``,
+    further ``climb_env.EnvSettings`` fields of this row's environment over the world's (a mapping
+    or (name, value) pairs, e.g. ``{"estimate_servo_gains": True}``)."""
 
     name: str
     kind: str
@@ -73,13 +76,18 @@ class Row:
     teacher: str | None = None
     filter_realisation_error: float | str | None = None
     filter_realised_s_mu: float | None = None
+    settings: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "settings", tuple(sorted(dict(self.settings).items())))
 
     def env_config(self, world: EnvConfig) -> EnvConfig:
         """The environment of this row in the comparison's ``world``."""
         return world.replace(action_mode=self.action_mode, safety_filter=self.safety_filter,
                              expert_knowledge=self.expert_knowledge,
                              filter_realisation_error=self.filter_realisation_error,
-                             filter_realised_s_mu=self.filter_realised_s_mu)
+                             filter_realised_s_mu=self.filter_realised_s_mu,
+                             settings={**dict(world.settings), **dict(self.settings)})
 
 
 RANDOMIZED_ROWS = (
@@ -94,28 +102,31 @@ RANDOMIZED_ROWS = (
     Row("ppo internal", "ppo", "internal", safety_filter=True),
 )
 
-# The RL rows on the forces of the expert that weighs the payload from the measured contact forces,
+# The RL rows on the forces of the expert that weighs the payload from the measured contact forces
+# and computes its set-points through the servo gains it identifies from their reported torques,
 # inside a filter that does the same and keeps the paper's S_mu for every force within 8 N of its
 # command (the realisation margin at S_mu 1.8, not 1.3: at the lowest friction drawn, mu 0.6, the
 # nominal mu 1.0 over 1.3 is beyond the true cone). Training inside the filter, steps, 15,360 steps
 # per seed: the nominal filter 3 falls in 73 (each sinking under a payload), the payload weighed
 # 1 in 144 (a slip at mu 0.61), with the transient margin at 1.3 0 in 144 but 2 of 73 in the
 # internal mode, with this margin 0 in 72 in either mode; in this preset's comparison, training
-# seeds 0 and 1, 0 of 374 (docs/ARCHITECTURE.md, Executed safety; README, Results).
-_ESTIMATING = dict(expert_knowledge="estimated")
+# seeds 0 and 1, 0 of 374 (before the servos were identified: they are what the body sinks on, on
+# the obstacle's and the angled walls' whole climbs; docs/ARCHITECTURE.md, Executed safety; README,
+# Results).
+_ESTIMATING = dict(expert_knowledge="estimated", settings={"estimate_servo_gains": True})
 _MARGIN_FILTER = dict(_ESTIMATING, safety_filter=True, filter_realisation_error=8.0, filter_realised_s_mu=1.8)
 
 ESTIMATED_ROWS = (
     Row("planner (nominal)", "planner"),
-    Row("planner (estimated payload)", "planner", **_ESTIMATING),
+    Row("planner (estimated payload, servos)", "planner", **_ESTIMATING),
     Row("planner (privileged, upper bound)", "planner", expert_knowledge="privileged"),
     Row("bc", "bc"),
     Row("dagger", "dagger"),
-    Row("ppo residual (estimated payload)", "ppo", "residual", **_ESTIMATING),
-    Row("ppo residual (estimated payload)", "ppo", "residual", **_MARGIN_FILTER),
-    Row("sac residual (estimated payload)", "sac", "residual", **_ESTIMATING),
-    Row("sac residual (estimated payload)", "sac", "residual", **_MARGIN_FILTER),
-    Row("ppo internal (estimated payload)", "ppo", "internal", **_MARGIN_FILTER),
+    Row("ppo residual (estimated payload, servos)", "ppo", "residual", **_ESTIMATING),
+    Row("ppo residual (estimated payload, servos)", "ppo", "residual", **_MARGIN_FILTER),
+    Row("sac residual (estimated payload, servos)", "sac", "residual", **_ESTIMATING),
+    Row("sac residual (estimated payload, servos)", "sac", "residual", **_MARGIN_FILTER),
+    Row("ppo internal (estimated payload, servos)", "ppo", "internal", **_MARGIN_FILTER),
 )
 
 
@@ -150,8 +161,9 @@ PRESETS = {
 """The named comparisons: ``"randomized"`` is the steps plan's first two rounds under the default
 randomisation (mu 0.6-1.2, payload 0-3 kg, servo stiffness +-20 %, wall gap +-1 cm), every row of
 issue 13. ``"randomized-estimated"`` is the same world with the planner that weighs the payload
-added, and the RL rows acting on its forces and, inside the filter, keeping S_mu 1.8 for every force
-within 8 N of the command. ``"payload-teacher"`` is the whole climb of the angled walls under the
+and identifies the servos' gains added (``expert_knowledge="estimated"``, ``estimate_servo_gains``),
+and the RL rows acting on its forces and, inside the filter, keeping S_mu 1.8 for every force within
+8 N of the command. ``"payload-teacher"`` is the whole climb of the angled walls under the
 same randomisation, where the nominal planner fails on 18 of its 100 draws (2026-12-21; those of the
 robustness study's 20 were each a heavy payload on servos softer than modelled): the planners
 (nominal; weighing the payload from the measured contact forces, ``expert_knowledge="estimated"``;

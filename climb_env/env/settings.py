@@ -162,6 +162,14 @@ class EnvSettings:
     sinks below its plan and the forces land elsewhere (every failing obstacle draw of the
     robustness study had servos at 0.82-0.93 of nominal). Without randomisation the two agree.
     ``expert_knowledge="privileged"`` implies it."""
+    estimate_servo_gains: bool = False
+    """Set-points through the servos' gains identified online from the torques they report and
+    their deflections (:class:`~climb_env.env.servo_gain_estimate.ServoGainEstimator`: one factor on
+    the nominal gains, starting from 1 each episode), as on a robot that identifies its servos as it
+    climbs: ``known_servo_gains`` without the oracle. Refused beside ``known_servo_gains`` or
+    ``expert_knowledge="privileged"`` (they know the gains already)."""
+    servo_gain_estimate_time: float = 0.5
+    """The low-pass time constant of the identified servo gains [s]."""
 
     expert_tracks_plan: bool = True
     """The expert executes the plan: the forces of the plan's upcoming instant, projected onto the
@@ -303,6 +311,10 @@ class EnvSettings:
         if self.replan not in REPLAN:
             raise InvalidValueError("EnvSettings.replan", self.replan,
                                     f"be one of {', '.join(map(repr, REPLAN))}")
+        if self.estimate_servo_gains and (self.known_servo_gains or self.expert_knowledge == "privileged"):
+            raise InvalidValueError("EnvSettings.estimate_servo_gains", self.estimate_servo_gains,
+                                    "be False where the gains are known (known_servo_gains=True or "
+                                    "expert_knowledge='privileged'): drop one of the two")
         if self.mu is not None:
             self._number("mu", lambda mu: mu > 0, "be a positive friction coefficient (None: the terrain's)")
         for name in ("substeps", "solver_iterations"):
@@ -336,6 +348,7 @@ class EnvSettings:
                 ("slip_cost", lambda x: x >= 0, "be non-negative [m]"),
                 ("max_drop", lambda x: x > 0, "be positive [m]"),
                 ("payload_estimate_time", lambda x: x > 0, "be a positive time constant [s]"),
+                ("servo_gain_estimate_time", lambda x: x > 0, "be a positive time constant [s]"),
                 ("max_tilt", lambda x: 0 < x <= math.pi, "be in (0, pi] [rad]"),
                 ("max_slip", lambda x: x > 0, "be positive [m]")):
             self._number(name, ok, requirement)

@@ -67,6 +67,7 @@ from climb_env.env.rewards import (
     torque_excess,
     torque_term,
 )
+from climb_env.env.servo_gain_estimate import ServoGainEstimator
 from climb_env.env.settings import KNOWLEDGE, EnvSettings
 from climb_env.env.slip import SlipTracker
 from climb_env.errors import InvalidValueError
@@ -202,6 +203,10 @@ class TwoWallClimbEnv(gym.Env):
                                                   1.0 / settings.control_hz, settings.payload_estimate_time)
         self._turn = (TurnFilter(settings.swing_turn_time_constant, 1.0 / settings.control_hz)
                       if settings.swing_rotation_correction else None)
+        params = plan.params
+        self._servo_gains = (ServoGainEstimator(params.joint_stiffness, params.joint_damping, params.tau_max,
+                                                1.0 / settings.control_hz, settings.servo_gain_estimate_time)
+                             if settings.estimate_servo_gains else None)
 
     @staticmethod
     def _loaded_plan(plan: ClimbPlan, settings: EnvSettings) -> ClimbPlan:
@@ -310,6 +315,8 @@ class TwoWallClimbEnv(gym.Env):
         self._footholds.reset(toes)
         self._tracking.reset()
         self._payload_estimate.reset(self._nominal_payload)
+        if self._servo_gains is not None:
+            self._servo_gains.reset()
         if self._turn is not None:
             self._turn.reset()
         self._read()
@@ -685,6 +692,11 @@ class TwoWallClimbEnv(gym.Env):
         self._footholds.update(command.swing_leg, command.phase, command.in_stance,
                                self._readout.toe_positions, self._normal)
         self._payload_estimate.update(self._readout.contacts.forces)
+        if self._servo_gains is not None:
+            reading = self._readout
+            self._servo_gains.update(self.sim.applied_torques, targets, reading.joint_angles,
+                                     reading.joint_velocities)
+            self.controller.joint_stiffness = self._servo_gains.gains
         self._tracking.update(self.controller.last_forces, self._readout.contacts.forces,
                               command.in_stance & before.in_stance & self._readout.contacts.in_contact)
         loaded = loaded_legs(command.in_stance.tolist(), self._normal, self.settings.slip_load)

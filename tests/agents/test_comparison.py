@@ -1,6 +1,6 @@
 import json
 
-from agents import PRESETS, Budget, make_env, run_comparison
+from agents import PRESETS, Budget, EnvConfig, Row, make_env, run_comparison
 
 TINY = Budget(demo_episodes=1, bc_epochs=1, dagger_iterations=1, dagger_episodes=1, ppo_timesteps=64,
               sac_timesteps=64, episodes=1)
@@ -38,6 +38,7 @@ def test_the_estimated_preset_trains_its_rl_rows_with_the_weighing_expert_and_th
     preset = PRESETS["randomized-estimated"]
     rl_rows = [row for row in preset.rows if row.kind in ("ppo", "sac")]
     assert len(rl_rows) == 5 and all(row.expert_knowledge == "estimated" for row in rl_rows)
+    assert all(dict(row.settings) == {"estimate_servo_gains": True} for row in rl_rows)
     filtered = [row for row in rl_rows if row.safety_filter]
     assert len(filtered) == 3 and all(row.filter_realisation_error == 8.0 for row in filtered)
     env = make_env(filtered[0].env_config(preset.env.replace(rounds=1)))
@@ -45,5 +46,15 @@ def test_the_estimated_preset_trains_its_rl_rows_with_the_weighing_expert_and_th
         assert env.realisation_error == 8.0 and env.realised_s_mu == 1.8
         assert env.unwrapped.settings.expert_knowledge == "estimated"
         assert env.unwrapped.settings.action_mode == "residual"
+        assert env.unwrapped.settings.estimate_servo_gains
     finally:
         env.close()
+
+
+def test_a_rows_settings_join_the_worlds():
+    world = EnvConfig(scenario="parallel", settings={"max_slip": 0.05, "estimate_servo_gains": False})
+    row = Row("x", "planner", settings={"estimate_servo_gains": True})
+    config = row.env_config(world)
+    assert dict(config.settings) == {"max_slip": 0.05, "estimate_servo_gains": True}
+    assert Row("x", "planner", settings=[("a", 1), ("b", 2)]) == Row("x", "planner",
+                                                                      settings={"b": 2, "a": 1})
