@@ -110,9 +110,9 @@ RANDOMIZED_ROWS = (
 # per seed: the nominal filter 3 falls in 73 (each sinking under a payload), the payload weighed
 # 1 in 144 (a slip at mu 0.61), with the transient margin at 1.3 0 in 144 but 2 of 73 in the
 # internal mode, with this margin 0 in 72 in either mode; in this preset's comparison, training
-# seeds 0 and 1, 0 of 374 (before the servos were identified: they are what the body sinks on, on
-# the obstacle's and the angled walls' whole climbs; docs/ARCHITECTURE.md, Executed safety; README,
-# Results).
+# seeds 0 and 1, 0 of 374, before the servos were identified and with them. Identifying them is what
+# the whole climbs need: PPO inside this filter on the obstacle's first six rounds fell in 35 of 103
+# training episodes without, 0 of 96 with (docs/ARCHITECTURE.md, Executed safety; README, Results).
 _ESTIMATING = dict(expert_knowledge="estimated", settings={"estimate_servo_gains": True})
 _MARGIN_FILTER = dict(_ESTIMATING, safety_filter=True, filter_realisation_error=8.0, filter_realised_s_mu=1.8)
 

@@ -33,10 +33,12 @@ by the nearest forces (least squares, :class:`planner.ForceProjector`) that
   randomisation PPO trained from scratch inside the filter fell in 8 of 161 training episodes
   with "transient" (6 of them the body sinking below its plan, not a slip), 1 of 157 without
   (docs/ARCHITECTURE.md, Executed safety). With the payload weighed (``expert_knowledge=
-  "estimated"``), a fixed radius of 8 N at ``realised_s_mu=1.8`` trained PPO and SAC in the
-  residual mode and PPO in the internal mode without a fall on the steps plan's two rounds
-  (``agents.PRESETS["randomized-estimated"]``); on whole randomised climbs a random agent inside
-  it still fell on 10 of 78 draws, most on the obstacle under servos softer than modelled.
+  "estimated"``) and the servos' gains identified (``estimate_servo_gains``), a fixed radius of
+  8 N at ``realised_s_mu=1.8`` trained PPO and SAC in the residual mode and PPO in the internal
+  mode without a fall on the steps plan's two rounds (``agents.PRESETS["randomized-estimated"]``)
+  and PPO on the obstacle's first six rounds and the angled walls' whole climb, and a random agent
+  inside it climbs all 80 whole randomised climbs of the built-ins (without the servos identified
+  it fell on 10 of 78 draws, most on the obstacle under servos softer than modelled).
 
 What the filter guarantees is the commanded forces, and, as far as the execution misses them by
 no more than the radius, ``realised_s_mu`` for the realised ones; the environment realises them
