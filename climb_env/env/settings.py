@@ -24,6 +24,8 @@ KNOWLEDGE = ("nominal", "payload", "privileged", "estimated")
 """The values of :attr:`EnvSettings.expert_knowledge`."""
 REPLAN = (None, "round")
 """The values of :attr:`EnvSettings.replan`."""
+EXPERT_FALLBACKS = ("plan", "most-margin")
+"""The values of :attr:`EnvSettings.expert_fallback`."""
 
 
 @dataclass(frozen=True)
@@ -182,6 +184,17 @@ class EnvSettings:
     """Where the expert's loaded force planner finds no forces, it takes the safe forces nearest to
     those commanded now; off, the optimum of the plan's own force problem, which can be 70 N away
     from the last command at some toe (a neighbour unloads and slides)."""
+    expert_fallback: str = "plan"
+    """What the expert commands where no forces are safe at the measured stance (with
+    ``expert_continuity``: none within the plan's S_mu, S_tau and normal-force floor near the forces
+    commanded now): ``"plan"``, the plan's forces of the current instant (made for the planned
+    stance, not balanced at the measured one), or ``"most-margin"``, the forces nearest those
+    commanded now that miss the safe set by the least (the safety projection's answer when its set
+    is empty: the cone, torque and floor violated by the least common amount). Only the obstacle
+    under randomisation runs into it in the robustness study (3 of the privileged expert's 80
+    climbs, 5 of the weighing one's, 2026-12-24); ``"most-margin"`` makes the privileged expert
+    climb the one feasible draw it lost there (seed 12). Not the default yet: the margin study's
+    figures were measured with ``"plan"``."""
     force_tracking_gain: float = 0.0
     """Closed-loop force tracking (:class:`climb_env.gait.ForceTracking`): the fraction of each toe's
     force error (commanded minus measured) added per step to a correction of its next command; 0
@@ -308,6 +321,9 @@ class EnvSettings:
         if self.projection_solver not in PROJECTION_SOLVERS:
             raise InvalidValueError("EnvSettings.projection_solver", self.projection_solver,
                                     f"be one of {', '.join(map(repr, PROJECTION_SOLVERS))}")
+        if self.expert_fallback not in EXPERT_FALLBACKS:
+            raise InvalidValueError("EnvSettings.expert_fallback", self.expert_fallback,
+                                    f"be one of {', '.join(map(repr, EXPERT_FALLBACKS))}")
         if self.replan not in REPLAN:
             raise InvalidValueError("EnvSettings.replan", self.replan,
                                     f"be one of {', '.join(map(repr, REPLAN))}")

@@ -91,6 +91,7 @@ from planner import (
     Stance,
     StanceMatrices,
     StartPosture,
+    Status,
     Terrain,
     UnreachableError,
     contact_frames,
@@ -555,7 +556,9 @@ class TwoWallClimbEnv(gym.Env):
         Switching straight to another optimum moves a toe's force by up to 70 N in one step (the
         obstacle climb under randomisation): a neighbour unloads, lifts off and slides.
         Both projections keep ``expert_realised_s_mu`` for every force within
-        ``expert_realisation_margin`` of each toe's (where that and the safe set meet).
+        ``expert_realisation_margin`` of each toe's (where that and the safe set meet). Where the
+        nearest safe forces do not exist, ``expert_fallback="most-margin"`` takes the forces that
+        miss the safe set by the least, near those commanded now; ``"plan"``, None.
         """
         first, *others = self.expert_planners
         plan, s = self.controller.plan, self.settings
@@ -575,7 +578,9 @@ class TwoWallClimbEnv(gym.Env):
             nearest = self.expert_projector.project(stance, reference, safe.s_mu, safe.min_s_tau,
                                                     safe.min_normal_force, safe.max_normal_force,
                                                     safe.max_tangent_force, **margin)
-            return nearest.forces if nearest.feasible else None
+            if nearest.feasible or (s.expert_fallback == "most-margin" and nearest.status == Status.OPTIMAL):
+                return nearest.forces
+            return None
         for planner in others:
             result = planner.solve(stance)
             if result.found:

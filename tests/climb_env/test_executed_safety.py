@@ -230,3 +230,39 @@ def test_the_expert_executes_the_plan_and_the_simulator_realises_it():
     assert tracked["normal_median_relative_error"] < 0.05 and tracked["normal_p90_relative_error"] < 0.10
     untracked = TwoWallClimbEnv("parallel", expert_tracks_plan=False, swing_rotation_correction=False)
     assert agreement(untracked.plan, simulate_against_plan(untracked))["commanded_p90_relative_error"] > 0.05
+
+
+def test_where_no_forces_are_safe_the_most_margin_fallback_still_balances_the_load():
+    """On walls far too slippery for the plan (mu 0.1: S_mu 1.8 would need 300 N normals, the band
+    allows 120) no forces are safe. ``"plan"`` commands the plan's forces of the instant;
+    ``"most-margin"`` forces that miss the safe set by the least, and they carry the robot's weight
+    at the measured stance: the walls' forces sum to m g up, nothing sideways."""
+    commanded = {}
+    for fallback in ("plan", "most-margin"):
+        env = TwoWallClimbEnv("parallel", mu=0.1, expert_fallback=fallback)
+        env.reset(seed=0)
+        env.step(env.expert_action())
+        stance = env.measured_stance()
+        assert not env.expert_planners[0].solve(stance).found
+        commanded[fallback] = env.expert_world_forces()
+        weight = (env.plan.params.mass + stance.payload) * env.plan.params.gravity
+        instant = env.controller.plan.forces[env._upcoming().instant]
+        env.close()
+    assert np.array_equal(commanded["plan"], instant)
+    np.testing.assert_allclose(commanded["most-margin"].sum(axis=0), [0.0, 0.0, weight], atol=0.5)
+    assert not np.allclose(commanded["most-margin"], commanded["plan"], atol=1.0)
+
+
+@pytest.mark.slow
+def test_the_privileged_expert_climbs_the_obstacles_seed_12_with_the_most_margin_fallback():
+    """The one feasible draw of the robustness study the privileged expert loses with the plan's
+    forces as its fallback (mu 0.75, 2.84 kg, servos at 0.88): a toe slides as leg 0 lifts in the
+    last rounds; with the forces of most margin it climbs."""
+    outcomes = {}
+    for fallback in ("plan", "most-margin"):
+        env = TwoWallClimbEnv("obstacle", randomize=True, expert_knowledge="privileged",
+                              expert_fallback=fallback)
+        outcomes[fallback] = play(env, lambda _, env=env: env.expert_action(), seed=12)
+        env.close()
+    assert outcomes["plan"].outcome == "slips"
+    assert outcomes["most-margin"].outcome == "climbs", outcomes["most-margin"].reason

@@ -37,7 +37,8 @@ def test_a_non_positive_mu_is_the_planners_invalid_input():
     ("tangent_force_max", -1.0), ("expert_min_normal_force", 500.0), ("expert_max_normal_force", 10.0),
     ("slip_penalty", float("nan")),
     ("torque_soft_limit", 1.5), ("max_tilt", 4.0), ("max_slip", 0.0), ("foothold_margin", -0.01),
-    ("swing_turn_phases", ("approach", "landing")), ("swing_turn_phases", "preload")])
+    ("swing_turn_phases", ("approach", "landing")), ("swing_turn_phases", "preload"),
+    ("expert_fallback", "nearest"), ("servo_gain_estimate_time", 0.0)])
 def test_a_setting_outside_its_domain_names_the_field_and_what_it_must_be(field, value):
     with pytest.raises(InvalidValueError, match=f"EnvSettings.{field} must ") as caught:
         EnvSettings(**{field: value})
