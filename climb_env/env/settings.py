@@ -193,8 +193,9 @@ class EnvSettings:
     is empty: the cone, torque and floor violated by the least common amount). Only the obstacle
     under randomisation runs into it in the robustness study (3 of the privileged expert's 80
     climbs, 5 of the weighing one's, 2026-12-24); ``"most-margin"`` makes the privileged expert
-    climb the one feasible draw it lost there (seed 12). Not the default yet: the margin study's
-    figures were measured with ``"plan"``."""
+    climb the one feasible draw it lost there (seed 12), and on the margin study's suite it raises
+    the least S_mu of three feasible climbs, but below the planner's mu_min the plans climb less
+    far with it (README, Executed safety): off by default."""
     force_tracking_gain: float = 0.0
     """Closed-loop force tracking (:class:`climb_env.gait.ForceTracking`): the fraction of each toe's
     force error (commanded minus measured) added per step to a correction of its next command; 0
