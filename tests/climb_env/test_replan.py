@@ -94,6 +94,39 @@ def test_a_failed_replan_keeps_the_current_plan_and_says_why():
     env.close()
 
 
+@pytest.mark.parametrize("scenario, force, early", [
+    ("parallel", (0.0, 0.0, -150.0), 2),
+    pytest.param("angled", (0.0, 100.0, 0.0), 0, marks=pytest.mark.slow)])
+def test_after_a_push_that_ends_at_a_round_boundary_the_replanning_expert_climbs_and_the_fixed_one_does_not(
+        scenario, force, early):
+    """A push of 0.2 s that ends ``early`` steps before round 2 starts (150 N down on the parallel
+    walls, 100 N along the angled ones): the fixed plan lifts the next leg while the body is still
+    being pulled back to its plan and a toe slides; the re-planning expert plans round 2 from where
+    the push left the body and climbs. (Of 162 such pushes, 0-4 steps before rounds 2-4 on three
+    scenarios, re-planning alone climbed 29, the fixed plan alone none: README.)"""
+    plan = shipped_plan(scenario).first_rounds(2)
+    probe = TwoWallClimbEnv(plan=plan)
+    boundary = next(probe.controller.instant_start(k) for k in range(1, plan.n_instants)
+                    if plan.instant_round[k] == 2)
+    probe.close()
+
+    def push(env, step):
+        if step == boundary - 6 - early:   # 6 steps of push
+            env.push_body(np.array(force), 0.2)
+
+    outcomes = {}
+    for replan in ("round", None):
+        env = TwoWallClimbEnv(plan=plan, replan=replan, replan_time_limit=PROVEN)
+        info, replans = _climb(env, push)
+        outcomes[replan] = info, replans
+        env.close()
+    (info, replans), (fixed, _) = outcomes["round"], outcomes[None]
+    assert info["is_success"], info.get("termination_reason")
+    assert replans and replans[0][0] == boundary - 1 and replans[0][1]["switched"]
+    assert not fixed["is_success"]
+    assert fixed["termination_reason"].startswith(("slip", "fall"))
+
+
 def test_a_push_moves_the_body_along_it_and_the_walls_push_back():
     """A push F on the braced body (0.2 s, six toes down): the body gives way along F (the legs are
     springs), and the walls' forces on the toes change against F."""
