@@ -234,4 +234,7 @@ def run_comparison(preset: Preset, run_dir: str | Path, seed: int = 0, backend: 
                       if row.safety_filter and row.filter_realisation_error is not None})
     if margins:
         title += ". The filter's realisation margin: " + ", ".join(margins)
+    row_settings = sorted({f"{name}={value}" for row in preset.rows for name, value in row.settings})
+    if row_settings:
+        title += ". Settings of some rows (their names say which): " + ", ".join(row_settings)
     return write_report(results, run_dir, title=title)
